@@ -1,0 +1,25 @@
+"""One exception root for wisp-hmi, one subclass per pipeline stage.
+
+Every message says what to do, in one line, so that the command line can print it
+without a traceback.
+"""
+
+
+class HmiError(Exception):
+    """Root of every error wisp-hmi raises on purpose."""
+
+
+class SourceError(HmiError):
+    """A sensor source (serial port, capture, log, simulator) cannot be used."""
+
+
+class ProtocolError(HmiError):
+    """Bytes or records do not follow the documented WISP formats."""
+
+
+class RecordingError(HmiError):
+    """A recording log cannot be written or read."""
+
+
+class SimulationError(HmiError):
+    """The simulator was asked for something it cannot do."""

@@ -1,0 +1,68 @@
+"""Sample sources chosen by URL, one handler module per scheme (as pyserial's
+``serial_for_url`` loads ``protocol_<scheme>``):
+
+- a device path or any pyserial URL (``/dev/ttyUSB0``, ``COM3``, ``socket://host:port``,
+  ``rfc2217://``, ``loop://``): the base station, read live (scheme_serial);
+- ``replay:FILE``: a recording log or a byte capture played back (scheme_replay);
+- ``sim:`` with options, e.g. ``sim:?wisps=4&seed=2&loss=0.02``: the simulator in-process
+  (scheme_sim).
+
+Every source gives the same thing: :class:`hmi.io.samples.StreamBatch` from ``poll``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+from urllib.parse import parse_qs
+
+from hmi.errors import SourceError
+from hmi.io.samples import StreamBatch, StreamCounters
+
+
+class Source(Protocol):
+    description: str
+
+    @property
+    def counters(self) -> StreamCounters: ...
+
+    @property
+    def finished(self) -> bool:
+        """True once a finite source (a replay, a timed simulation) has nothing more."""
+
+    def open(self) -> None: ...
+
+    def poll(self, timeout_s: float) -> StreamBatch:
+        """Wait up to timeout_s, then return what arrived (possibly nothing)."""
+
+    def close(self) -> None: ...
+
+
+def parse_options(query: str, allowed: dict[str, type], url: str) -> dict:
+    """``a=1&b=2`` -> typed values; unknown names are an error that lists the known ones."""
+    options = {}
+    for name, values in parse_qs(query, keep_blank_values=True).items():
+        if name not in allowed:
+            raise SourceError(f"{url}: unknown option {name!r}; known: {', '.join(allowed)}")
+        try:
+            options[name] = allowed[name](values[-1])
+        except ValueError:
+            raise SourceError(f"{url}: option {name} must be a {allowed[name].__name__}") from None
+    return options
+
+
+def source_for_url(url: str, *, realtime: bool = True,
+                   clock: Callable[[], float] = time.monotonic) -> Source:
+    """The source for a URL (see the module docstring)."""
+    if url.startswith("replay:"):
+        from hmi.io.sources.scheme_replay import ReplaySource
+
+        return ReplaySource(url[len("replay:"):], realtime=realtime, clock=clock)
+    if url.startswith("sim:"):
+        from hmi.io.sources.scheme_sim import SimulatedSource
+
+        return SimulatedSource.from_url(url, realtime=realtime, clock=clock)
+    from hmi.io.sources.scheme_serial import SerialSource
+
+    return SerialSource(url, clock=clock)

@@ -1,0 +1,177 @@
+"""Motion scripts: what a simulated WISP goes through, as exact ground truth.
+
+A script is a function of time giving the sensor's orientation (sensor frame to earth
+frame) and the position of its centre. Rates and specific force follow by differentiation,
+so every script is physically consistent. Frames:
+
+- Earth frame ``NWU``: North (X), West (Y), Up (Z).
+- Sensor frame: the WISP case; X, Y along the long and short edges of the board, Z out of
+  the top face. The simulated accelerometer chip defines it (see sensors.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+GRAVITY_MPS2 = 9.81  # the paper's |g|; the calibration targets this magnitude
+GRAVITY_NWU_MPS2 = np.array([0.0, 0.0, -GRAVITY_MPS2])
+# Victoria, BC (the paper's lab): about 53 uT with a 71 degree dip below north
+FIELD_UT = 53.0
+FIELD_DIP_DEG = 71.0
+FIELD_NWU_UT = FIELD_UT * np.array(
+    [np.cos(np.radians(FIELD_DIP_DEG)), 0.0, -np.sin(np.radians(FIELD_DIP_DEG))]
+)
+
+_H_ROT_S = 1e-4
+_H_POS_S = 2e-3
+
+
+@dataclass(frozen=True)
+class MotionTruth:
+    """Ground truth at sample instants."""
+
+    t_s: np.ndarray
+    """(n,) float64 seconds on the simulation clock."""
+    q_wxyz: np.ndarray
+    """(n, 4) float64 unit quaternion, sensor frame to earth (NWU) frame, scalar first."""
+    gyro_dps: np.ndarray
+    """(n, 3) float64 angular rate of the sensor frame, in the sensor frame, deg/s."""
+    acc_mps2: np.ndarray
+    """(n, 3) float64 specific force (acceleration minus gravity), sensor frame, m/s^2."""
+    mag_ut: np.ndarray
+    """(n, 3) float64 magnetic field in the sensor frame, microtesla."""
+
+
+class MotionScript:
+    """Base: subclasses give ``rotation(t_s) -> Rotation`` and ``position_m(t_s) -> (n, 3)``."""
+
+    def rotation(self, t_s: np.ndarray) -> Rotation:  # pragma: no cover - interface
+        raise NotImplementedError("abstract")
+
+    def position_m(self, t_s: np.ndarray) -> np.ndarray:
+        return np.zeros((len(t_s), 3))
+
+    def truth(self, t_s: np.ndarray, field_nwu_ut: np.ndarray = FIELD_NWU_UT) -> MotionTruth:
+        t_s = np.asarray(t_s, dtype=float)
+        r = self.rotation(t_s)
+        r_a = self.rotation(t_s - _H_ROT_S / 2)
+        r_b = self.rotation(t_s + _H_ROT_S / 2)
+        gyro_dps = np.degrees((r_a.inv() * r_b).as_rotvec() / _H_ROT_S)
+        p = self.position_m
+        accel_nwu = (p(t_s + _H_POS_S) - 2 * p(t_s) + p(t_s - _H_POS_S)) / _H_POS_S**2
+        inv = r.inv()
+        q_xyzw = r.as_quat()
+        return MotionTruth(
+            t_s=t_s,
+            q_wxyz=np.column_stack([q_xyzw[:, 3], q_xyzw[:, :3]]),
+            gyro_dps=gyro_dps,
+            acc_mps2=inv.apply(accel_nwu - GRAVITY_NWU_MPS2),
+            mag_ut=inv.apply(np.tile(field_nwu_ut, (len(t_s), 1))),
+        )
+
+
+def _min_jerk(x: np.ndarray) -> np.ndarray:
+    """Smooth 0 -> 1 profile with zero rate and acceleration at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
+
+
+@dataclass(frozen=True)
+class Rest(MotionScript):
+    """Held still in one orientation."""
+
+    orientation: Rotation = Rotation.identity()
+
+    def rotation(self, t_s):
+        return Rotation.from_quat(np.tile(self.orientation.as_quat(), (len(t_s), 1)))
+
+
+class Sequence(MotionScript):
+    """Segments one after another; each segment's motion starts where the last one ended.
+
+    Segments are ``(duration_s, step)`` where ``step(tau_s) -> Rotation`` is a relative
+    rotation in the sensor frame (identity at ``tau_s = 0``)."""
+
+    def __init__(self, start: Rotation, segments: list[tuple[float, object]]):
+        self._start = start
+        self._durations = np.array([d for d, _ in segments], dtype=float)
+        self._steps = [s for _, s in segments]
+        self._t0 = np.concatenate(([0.0], np.cumsum(self._durations)))
+        ends = [start]
+        for d, step in zip(self._durations, self._steps):
+            ends.append(ends[-1] * step(np.array([d]))[0])
+        self._begin = ends[:-1]
+        self.duration_s = float(self._t0[-1])
+
+    def rotation(self, t_s):
+        t_s = np.asarray(t_s, dtype=float)
+        k = np.clip(np.searchsorted(self._t0, t_s, side="right") - 1, 0, len(self._steps) - 1)
+        quats = np.empty((len(t_s), 4))
+        for i in np.unique(k):
+            sel = k == i
+            tau = np.clip(t_s[sel] - self._t0[i], 0.0, self._durations[i])
+            quats[sel] = (self._begin[i] * self._steps[i](tau)).as_quat()
+        return Rotation.from_quat(quats)
+
+
+def hold():
+    """A Sequence step that stays put."""
+    return lambda tau: Rotation.from_rotvec(np.zeros((len(tau), 3)))
+
+
+def turn(axis_sensor, angle_deg: float, duration_s: float):
+    """A Sequence step: rotate by angle_deg about a sensor-frame axis, minimum-jerk."""
+    axis = np.asarray(axis_sensor, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    angle = np.radians(angle_deg)
+    return lambda tau: Rotation.from_rotvec(
+        np.outer(_min_jerk(np.asarray(tau) / duration_s) * angle, axis))
+
+
+def spin(axis_sensor, rate_dps: float, ramp_s: float = 0.5):
+    """A Sequence step: spin up to a constant rate about a sensor-frame axis."""
+    axis = np.asarray(axis_sensor, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    rate = np.radians(rate_dps)
+
+    def step(tau):
+        tau = np.asarray(tau, dtype=float)
+        # integral of rate * min_jerk(t / ramp) for the ramp, then constant rate
+        x = np.clip(tau / ramp_s, 0, 1)
+        ramp_angle = rate * ramp_s * (2.5 * x**4 - 3 * x**5 + x**6)
+        angle = np.where(tau < ramp_s, ramp_angle, rate * ramp_s * 0.5 + rate * (tau - ramp_s))
+        return Rotation.from_rotvec(np.outer(angle, axis))
+
+    return step
+
+
+class BodySegment(MotionScript):
+    """A body segment (head, forearm, ...) moving about a joint as a sum of smooth random
+    sinusoids, with the sensor at a lever arm from the joint centre.
+
+    Angles are intrinsic Z-Y-X (turn, nod, tilt) about the segment's neutral pose."""
+
+    def __init__(self, rng: np.random.Generator, neutral: Rotation = Rotation.identity(),
+                 amplitude_deg=(30.0, 20.0, 10.0), frequency_hz=(0.1, 0.8), n_components=4,
+                 lever_arm_m=(0.0, 0.0, 0.12)):
+        self._neutral = neutral
+        self._lever = np.asarray(lever_arm_m, dtype=float)
+        lo, hi = frequency_hz
+        self._f = rng.uniform(lo, hi, (3, n_components))
+        self._phase = rng.uniform(0, 2 * np.pi, (3, n_components))
+        weights = rng.uniform(0.3, 1.0, (3, n_components))
+        weights /= weights.sum(axis=1, keepdims=True)
+        self._amp = np.radians(np.asarray(amplitude_deg, dtype=float))[:, None] * weights
+
+    def _angles(self, t_s):
+        t = np.asarray(t_s, dtype=float)[:, None, None]
+        return np.sum(self._amp * np.sin(2 * np.pi * self._f * t + self._phase), axis=2)
+
+    def rotation(self, t_s):
+        return self._neutral * Rotation.from_euler("ZYX", self._angles(t_s))
+
+    def position_m(self, t_s):
+        return self.rotation(t_s).apply(self._lever)
