@@ -36,6 +36,8 @@ class RealTimeStreamer:
         self.frames_sent = 0
         self.bytes_written = 0
         self.replugged = threading.Event()
+        self.replugged_at_s: float | None = None
+        """Host time at which the port re-appeared after the last unplug."""
         self._drop_until = float("-inf")
 
     def unplug(self, seconds: float, power_cycle: bool = False) -> None:
@@ -83,6 +85,7 @@ class RealTimeStreamer:
             if now < plugged_again_at:
                 return plugged_again_at
             self.port.open()
+            self.replugged_at_s = self._clock()
             self.port.wait_for_reader(stop)
             self._drop_until = self._clock()
             self.replugged.set()
