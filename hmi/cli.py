@@ -114,12 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    console = Console()
-    err = Console(stderr=True)
+    console = Console(soft_wrap=True)
     try:
         return _dispatch(args, console)
     except HmiError as exc:
-        err.print(f"hmi {args.job}: {exc}", highlight=False, markup=False)
+        print(f"hmi {args.job}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -157,3 +157,23 @@ def test_unknown_frame_types_are_skipped_whole():
     batch = decoder.feed(unknown + stream, 0.0)
     assert batch.n_samples == 4
     assert decoder.counters.frames_unknown == 1 and decoder.counters.bytes_discarded == 0
+
+
+def test_few_packet_and_many_packet_paths_agree(rng):
+    """Reads of one packet take a pure-Python path; bulk reads a vectorised one."""
+    from hmi.io import decoder as D
+
+    _, data, _, _ = simulate(n_frames=3, n_wisps=3, seed=10)
+    heads, samples, _ = _fed(data)._scan()
+    rows, frames = list(range(len(heads))), [1000 + i for i in range(len(heads))]
+    few = D._arrays_few(heads, samples, rows, frames, 990, 5.0)
+    many = D._arrays_many(heads, samples, rows, frames, 990, 5.0)
+    for a, b in zip(few, many):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+
+
+def _fed(data):
+    decoder = StreamDecoder()
+    decoder._buf += data
+    return decoder

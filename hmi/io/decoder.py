@@ -22,7 +22,6 @@ from hmi.io.protocol import (
     SAMPLE_RATE_HZ,
     SAMPLES_PER_PACKET,
     SENSOR_DATA_LEN,
-    SENSOR_FRAME_LEN,
     SEQ_MODULO,
     SYNC,
     TYPE_SENSOR_PACKET,
@@ -38,8 +37,11 @@ _PACKET_RATE_HZ = 1.0 / FRAME_PERIOD_S
 # After a reconnect, a sequence more than this far from where the host clock says it should
 # be means the base station restarted its frame counter (it is powered by the USB port).
 _RESTART_TOLERANCE_FRAMES = 20
-_SAMPLE_OFFSETS = np.arange(SAMPLES_PER_PACKET, dtype=np.int64)
-_FRAME_COLUMNS = np.arange(SENSOR_FRAME_LEN)
+_MAX_PACKETS_PER_CHUNK = 1 << 16
+_SAMPLE_PHASE = np.tile(np.arange(SAMPLES_PER_PACKET, dtype=np.int64), _MAX_PACKETS_PER_CHUNK)
+_BATTERY_V = battery_level_to_v(np.arange(32)).astype(np.float32)
+_FEW_PACKETS = 4
+_SHIFTS = tuple(range(0, 12 * SAMPLES_PER_PACKET * N_CHANNELS, 12))
 
 
 class StreamDecoder:
@@ -76,22 +78,25 @@ class StreamDecoder:
         """Decode one chunk read at host monotonic time ``host_t_s`` (seconds)."""
         self._buf += data
         self.counters.bytes_in += len(data)
-        frames, corrupt = self._scan()
+        heads, samples, corrupt = self._scan()
         for sensor_id, seq in corrupt:
             self._pending_corrupt.setdefault(sensor_id, []).append(seq)
-        if not len(frames):
+        if not heads:
             return StreamBatch()
-        return self._decode_frames(frames, host_t_s)
+        return self._decode_packets(heads, samples, host_t_s)
 
     # -- framing ---------------------------------------------------------------------
 
-    def _scan(self) -> tuple[np.ndarray, list[tuple[int, int]]]:
-        """Find complete, valid frames; drop what precedes them. Returns the sensor frames
-        as an (n, 42) uint8 array and (sensor id, seq) of frames with a damaged body."""
+    def _scan(self):
+        """Find complete, valid frames and drop what precedes them.
+
+        Returns per sensor frame (sensor id, seq, channel/slot byte, status byte), its 27
+        sample bytes, and (sensor id, seq) of frames whose body was damaged."""
         buf = self._buf
         n = len(buf)
         find = buf.find
-        good: list[int] = []
+        heads: list[tuple[int, int, int, int]] = []
+        samples: list[bytes] = []
         corrupt: list[tuple[int, int]] = []
         discarded = 0
         pos = 0
@@ -128,47 +133,34 @@ class StreamDecoder:
                     pos = p + 1
                     continue
                 if buf[p + 2] == TYPE_SENSOR_PACKET and length == SENSOR_DATA_LEN:
-                    good.append(p)
+                    heads.append((buf[p + 4], buf[p + 6] | buf[p + 7] << 8, buf[p + 5],
+                                  buf[p + HEADER_LEN]))
+                    samples.append(bytes(mv[p + HEADER_LEN + 1:end - CRC32_LEN]))
                 else:
                     self.counters.frames_unknown += 1
                 pos = end
-            if good:
-                raw = np.frombuffer(mv, dtype=np.uint8)
-                frames = raw[np.asarray(good)[:, None] + _FRAME_COLUMNS]
-                del raw
-            else:
-                frames = np.empty((0, SENSOR_FRAME_LEN), dtype=np.uint8)
         finally:
             mv.release()
         del buf[:pos]
         self.counters.bytes_discarded += discarded
-        return frames, corrupt
+        return heads, samples, corrupt
 
     # -- packets to samples ----------------------------------------------------------
 
-    def _decode_frames(self, frames: np.ndarray, host_t_s: float) -> StreamBatch:
-        sensor = frames[:, 4]
-        seq = (frames[:, 6].astype(np.int64) | frames[:, 7].astype(np.int64) << 8)
+    def _decode_packets(self, heads, samples, host_t_s: float) -> StreamBatch:
         if self._check_restart:
-            self._detect_restart(int(seq[0]), host_t_s)
-        seq = (seq + self._frame_offset).tolist()
-
-        # group rows by sensor, keeping arrival order inside each group
-        order = np.argsort(sensor, kind="stable")
-        sorted_sensor = sensor[order]
-        bounds = np.flatnonzero(sorted_sensor[1:] != sorted_sensor[:-1]) + 1
-        starts = [0, *bounds.tolist()]
-        ends = [*bounds.tolist(), len(order)]
-        order_list = order.tolist()
+            self._detect_restart(heads[0][1], host_t_s)
+        offset = self._frame_offset
+        groups: dict[int, list[int]] = {}
+        for i, head in enumerate(heads):
+            groups.setdefault(head[0], []).append(i)
         kept_rows: list[int] = []
         kept_frames: list[int] = []
         spans = []
         gaps: list[Gap] = []
-        for a, b in zip(starts, ends):
-            sid = int(sorted_sensor[a])
-            rows = order_list[a:b]
+        for sid, rows in groups.items():
             first = len(kept_rows)
-            self._sequence(sid, rows, [seq[r] for r in rows], host_t_s,
+            self._sequence(sid, rows, [heads[r][1] + offset for r in rows], host_t_s,
                            kept_rows, kept_frames, gaps)
             if len(kept_rows) > first:
                 spans.append((sid, first, len(kept_rows)))
@@ -180,20 +172,9 @@ class StreamDecoder:
         if self._origin_frame is None:
             self._origin_frame = min(kept_frames)
 
-        # one vectorised pass over every kept packet, then a view per sensor
-        rows = np.asarray(kept_rows)
-        kept = frames[rows]
-        m = len(rows)
-        frame = np.asarray(kept_frames, dtype=np.int64)
-        sample_index = (frame[:, None] * SAMPLES_PER_PACKET + _SAMPLE_OFFSETS).ravel()
-        t_s = (sample_index - self._origin_frame * SAMPLES_PER_PACKET) / SAMPLE_RATE_HZ
-        host = np.full(m * SAMPLES_PER_PACKET, host_t_s)
-        counts = unpack_12bit(kept[:, HEADER_LEN + 1:HEADER_LEN + SENSOR_DATA_LEN]).reshape(
-            m * SAMPLES_PER_PACKET, N_CHANNELS)
-        status = kept[:, HEADER_LEN]
-        level = status >> 3
-        battery = np.repeat(battery_level_to_v(level).astype(np.float32), SAMPLES_PER_PACKET)
-        flags = np.repeat(status & 0x07, SAMPLES_PER_PACKET)
+        arrays = (_arrays_few if len(kept_rows) <= _FEW_PACKETS else _arrays_many)(
+            heads, samples, kept_rows, kept_frames, self._origin_frame, host_t_s)
+        sample_index, t_s, host, counts, battery, flags = arrays
         blocks = []
         for sid, a, b in spans:
             lo, hi = a * SAMPLES_PER_PACKET, b * SAMPLES_PER_PACKET
@@ -203,9 +184,9 @@ class StreamDecoder:
                 flags=flags[lo:hi],
             ))
             c = self.counters.sensors[sid]
-            cs = int(kept[b - 1, 5])
-            c.channel, c.slot = cs >> 6, (cs >> 3) & 7
-            c.battery_v = float(battery[hi - 1])
+            _, _, chan_slot, last_status = heads[kept_rows[b - 1]]
+            c.channel, c.slot = chan_slot >> 6, (chan_slot >> 3) & 7
+            c.battery_v = float(_BATTERY_V[last_status >> 3])
             c.last_host_t_s = host_t_s
         return StreamBatch(blocks=tuple(blocks), gaps=tuple(gaps))
 
@@ -274,6 +255,41 @@ class StreamDecoder:
         counters.packets_ok += n_kept
         self._last_frame[sid] = prev
         self._last_host_s[sid] = host_t_s
+
+
+def _arrays_many(heads, samples, rows, frames, origin_frame, host_t_s):
+    """Sample arrays of the kept packets, vectorised over all of them (large reads)."""
+    m = len(rows)
+    n = m * SAMPLES_PER_PACKET
+    raw = np.frombuffer(b"".join([samples[r] for r in rows]), dtype=np.uint8)
+    counts = unpack_12bit(raw.reshape(m, -1)).reshape(n, N_CHANNELS)
+    frame2 = np.repeat(np.array(frames, dtype=np.int64) * SAMPLES_PER_PACKET, SAMPLES_PER_PACKET)
+    sample_index = frame2 + _SAMPLE_PHASE[:n]
+    t_s = (sample_index - origin_frame * SAMPLES_PER_PACKET) * (1.0 / SAMPLE_RATE_HZ)
+    status = np.repeat(np.array([heads[r][3] for r in rows], dtype=np.uint8), SAMPLES_PER_PACKET)
+    return (sample_index, t_s, np.full(n, host_t_s), counts, _BATTERY_V[status >> 3],
+            status & 0x07)
+
+
+def _arrays_few(heads, samples, rows, frames, origin_frame, host_t_s):
+    """The same arrays as _arrays_many, built in Python: a read of a packet or two (the
+    live case) costs a handful of numpy calls instead of two dozen."""
+    index, counts, status = [], [], []
+    for r, frame in zip(rows, frames):
+        # the 27 sample bytes are one little-endian bit string of 18 12-bit values
+        v = int.from_bytes(samples[r], "little")
+        values = [(v >> shift) & 0xFFF for shift in _SHIFTS]
+        counts.append(values[:N_CHANNELS])
+        counts.append(values[N_CHANNELS:])
+        index.append(frame * SAMPLES_PER_PACKET)
+        index.append(frame * SAMPLES_PER_PACKET + 1)
+        status.append(heads[r][3])
+        status.append(heads[r][3])
+    sample_index = np.array(index, dtype=np.int64)
+    t_s = (sample_index - origin_frame * SAMPLES_PER_PACKET) * (1.0 / SAMPLE_RATE_HZ)
+    status = np.array(status, dtype=np.uint8)
+    return (sample_index, t_s, np.full(len(index), host_t_s), np.array(counts, dtype=np.uint16),
+            _BATTERY_V[status >> 3], status & 0x07)
 
 
 def _unwrap(seq: int, expected: int) -> int:

@@ -117,12 +117,20 @@ def pack_12bit(values: np.ndarray) -> np.ndarray:
 
 
 def unpack_12bit(packed: np.ndarray) -> np.ndarray:
-    """Inverse of pack_12bit: (n, 3k) uint8 -> (n, 2k) uint16."""
-    p = np.asarray(packed, dtype=np.uint16).reshape(len(packed), -1, 3)
-    out = np.empty(p.shape[:2] + (2,), dtype=np.uint16)
-    out[..., 0] = p[..., 0] | ((p[..., 1] & 0x0F) << 8)
-    out[..., 1] = (p[..., 1] >> 4) | (p[..., 2] << 4)
-    return out.reshape(len(packed), -1)
+    """Inverse of pack_12bit: (n, 3k) uint8 -> (n, 2k) uint16.
+
+    Each 3-byte group is the little-endian 24-bit number ``a | b << 12``, so the groups are
+    widened to 4 bytes and read as uint32 in one go."""
+    p = np.asarray(packed, dtype=np.uint8)
+    n = len(p)
+    groups = p.reshape(-1, 3)
+    wide = np.zeros((len(groups), 4), dtype=np.uint8)
+    wide[:, :3] = groups
+    v = wide.view("<u4").ravel()
+    out = np.empty((len(groups), 2), dtype=np.uint16)
+    out[:, 0] = v & 0xFFF
+    out[:, 1] = v >> 12
+    return out.reshape(n, -1)
 
 
 def channel_slot_byte(channel: int, slot: int) -> int:

@@ -31,9 +31,9 @@ class SampleBlock:
     def __post_init__(self) -> None:
         n = len(self.sample_index)
         for name in ("t_s", "host_t_s", "battery_v", "flags"):
-            if np.shape(getattr(self, name)) != (n,):
+            if getattr(self, name).shape != (n,):
                 raise ValueError(f"SampleBlock.{name} must have shape ({n},)")
-        if np.shape(self.counts) != (n, N_CHANNELS):
+        if self.counts.shape != (n, N_CHANNELS):
             raise ValueError(f"SampleBlock.counts must have shape ({n}, {N_CHANNELS})")
 
     def __len__(self) -> int:

@@ -1,15 +1,19 @@
 """The base station's serial port: one reader worker, bulk reads, automatic reconnection.
 
-The worker thread only reads bytes and stamps them with the host clock; decoding happens
-in the caller's thread (:class:`hmi.io.sources.ByteStreamSource`). Any pyserial URL works:
-a device path (/dev/ttyUSB0, COM3, a /dev/serial/by-id/ link), ``socket://``,
-``rfc2217://``, ``loop://``.
+The worker thread is the input edge: it waits for bytes, reads all that are there in one
+call, stamps them with the host clock and passes them to a pure decoding function, then
+hands the resulting batches to the caller's thread through a queue. Decoding right at the
+read keeps bytes-to-samples latency to the decoder's own cost; everything downstream runs
+in the caller's thread. Any pyserial URL works: a device path (/dev/ttyUSB0, COM3, a
+/dev/serial/by-id/ link), ``socket://``, ``rfc2217://``, ``loop://``.
 """
 
 from __future__ import annotations
 
 import errno
+import os
 import queue
+import select
 import threading
 import time
 from collections.abc import Callable
@@ -19,7 +23,7 @@ import serial
 
 from hmi.errors import SourceError
 from hmi.io.protocol import USB_BAUD
-from hmi.io.samples import LinkEvent
+from hmi.io.samples import LinkEvent, StreamBatch
 
 
 @dataclass(frozen=True)
@@ -28,6 +32,10 @@ class RawChunk:
 
     data: bytes
     host_t_s: float
+
+
+def _identity(chunk: RawChunk):
+    return chunk
 
 
 def open_error_message(url: str, exc: Exception) -> str:
@@ -58,12 +66,17 @@ def open_port(url: str, baudrate: int = USB_BAUD, read_timeout_s: float = 0.05) 
 class SerialReader:
     """Reads a port in a worker thread; survives the port vanishing and coming back.
 
-    Items come out of :meth:`get` in order: :class:`RawChunk` for data and
-    :class:`LinkEvent` for 'connected' / 'disconnected'."""
+    Items come out of :meth:`get` in order: ``on_chunk(RawChunk)`` of every read (the chunk
+    itself by default) and :class:`LinkEvent` for 'connected' / 'disconnected'. A
+    'connected' after a 'disconnected' first calls ``on_reconnect``."""
 
     def __init__(self, url: str, *, baudrate: int = USB_BAUD, retry_every_s: float = 0.1,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 on_chunk: Callable[[RawChunk], object] = _identity,
+                 on_reconnect: Callable[[], None] = lambda: None):
         self.url = url
+        self._on_chunk = on_chunk
+        self._on_reconnect = on_reconnect
         self._baudrate = baudrate
         self._retry_every_s = retry_every_s
         self._clock = clock
@@ -113,9 +126,10 @@ class SerialReader:
                     continue
                 self._port = port
                 last_error = ""
+                self._on_reconnect()
                 self._queue.put(LinkEvent("connected", self._clock(), self.url))
             try:
-                data = port.read(port.in_waiting or 1)
+                data = _read_available(port)
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 # TypeError/AttributeError: pyserial's handle was closed under it
                 if self._stop.is_set():
@@ -128,4 +142,25 @@ class SerialReader:
                 port = self._port = None
                 continue
             if data:
-                self._queue.put(RawChunk(bytes(data), self._clock()))
+                self._queue.put(self._on_chunk(RawChunk(bytes(data), self._clock())))
+
+
+def _read_available(port) -> bytes:
+    """Wait up to the port's timeout for bytes, then take every byte that is there."""
+    try:
+        fd = port.fileno()
+    except (AttributeError, NotImplementedError, serial.SerialException):
+        fd = None
+    if fd is not None:
+        ready, _, _ = select.select([fd], [], [], port.timeout)
+        if not ready:
+            return b""
+        # pyserial's own read() costs tens of microseconds of bookkeeping per call; the
+        # port is open and configured, so read its descriptor directly
+        data = os.read(fd, 65536)
+        if not data:  # readable with nothing to read: the device went away
+            raise serial.SerialException("the port reports data but has none: disconnected")
+        return data
+    data = port.read(port.in_waiting or 1)
+    waiting = port.in_waiting if data else 0
+    return data + port.read(waiting) if waiting else data

@@ -6,21 +6,24 @@ import time
 from collections.abc import Callable
 
 from hmi.io.decoder import StreamDecoder
-from hmi.io.serial_port import RawChunk, SerialReader
+from hmi.io.serial_port import SerialReader
 from hmi.io.samples import StreamBatch, StreamCounters
 
 
 class SerialSource:
-    """Reader worker -> decoder (in the caller's thread) -> batches."""
+    """Reader worker (reads and decodes) -> batches in the caller's thread."""
 
     finished = False
 
     def __init__(self, url: str, *, clock: Callable[[], float] = time.monotonic,
                  retry_every_s: float = 0.1):
         self.description = url
-        self._reader = SerialReader(url, clock=clock, retry_every_s=retry_every_s)
         self._decoder = StreamDecoder()
-        self._connected_before = False
+        # the worker decodes as it reads; the decoder is touched by that thread only
+        self._reader = SerialReader(
+            url, clock=clock, retry_every_s=retry_every_s,
+            on_chunk=lambda chunk: self._decoder.feed(chunk.data, chunk.host_t_s),
+            on_reconnect=self._decoder.mark_reconnected)
 
     @property
     def counters(self) -> StreamCounters:
@@ -32,16 +35,11 @@ class SerialSource:
     def poll(self, timeout_s: float) -> StreamBatch:
         blocks, gaps, links = [], [], []
         for item in self._reader.get(timeout_s):
-            if isinstance(item, RawChunk):
-                batch = self._decoder.feed(item.data, item.host_t_s)
-                blocks.extend(batch.blocks)
-                gaps.extend(batch.gaps)
-                continue
-            links.append(item)
-            if item.kind == "connected":
-                if self._connected_before:
-                    self._decoder.mark_reconnected()
-                self._connected_before = True
+            if isinstance(item, StreamBatch):
+                blocks.extend(item.blocks)
+                gaps.extend(item.gaps)
+            else:
+                links.append(item)
         return StreamBatch(tuple(blocks), tuple(gaps), tuple(links))
 
     def close(self) -> None:
