@@ -99,20 +99,30 @@ def test_not_a_log_is_refused_clearly(tmp_path):
         read_log(str(path))
 
 
+def start_recorder(port_path, log_path):
+    return subprocess.Popen([sys.executable, "-m", "hmi", "record", "--source", port_path,
+                             "--out", str(log_path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def wait_until(condition, timeout_s=30.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not condition():
+        time.sleep(0.05)
+
+
 def test_kill_9_during_record_loses_at_most_the_last_second(tmp_path):
     system = WispSystem(SimulationSettings(n_wisps=5, seed=32))
     log_path = tmp_path / "crash.wlog"
     with streaming(system, tmp_path) as (port, _, sent, _):
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "hmi", "record", "--source", port.path, "--out",
-             str(log_path)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc = start_recorder(port.path, log_path)
+
+        def four_seconds_sent():
+            with sent.lock:
+                return sent.written_at_s and sent.written_at_s[-1] - sent.written_at_s[0] > 4.0
+
         try:
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline:
-                with sent.lock:
-                    if sent.written_at_s and sent.written_at_s[-1] - sent.written_at_s[0] > 4.0:
-                        break
-                time.sleep(0.05)
+            wait_until(four_seconds_sent)
             killed_at = time.monotonic()
             proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=10)
@@ -138,14 +148,8 @@ def test_sigterm_closes_the_log_cleanly(tmp_path):
     system = WispSystem(SimulationSettings(n_wisps=2, seed=33))
     log_path = tmp_path / "term.wlog"
     with streaming(system, tmp_path) as (port, _, sent, _):
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "hmi", "record", "--source", port.path, "--out",
-             str(log_path)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            if log_path.exists() and os.path.getsize(log_path) > 5000:
-                break
-            time.sleep(0.05)
+        proc = start_recorder(port.path, log_path)
+        wait_until(lambda: log_path.exists() and os.path.getsize(log_path) > 5000)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=10) == 0
     log = read_log(str(log_path))
