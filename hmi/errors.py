@@ -23,3 +23,7 @@ class RecordingError(HmiError):
 
 class SimulationError(HmiError):
     """The simulator was asked for something it cannot do."""
+
+
+class CalibrationError(HmiError):
+    """A calibration cannot be fitted, stored or applied; the message says why and what to do."""

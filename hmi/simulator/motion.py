@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-GRAVITY_MPS2 = 9.81  # the paper's |g|; the calibration targets this magnitude
+from hmi.io.parts import GRAVITY_MPS2  # the paper's |g|
+
 GRAVITY_NWU_MPS2 = np.array([0.0, 0.0, -GRAVITY_MPS2])
 # Victoria, BC (the paper's lab): about 53 uT with a 71 degree dip below north
 FIELD_UT = 53.0

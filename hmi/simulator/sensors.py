@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hmi.io import parts
 from hmi.io.protocol import RAW_MAX
 
 
@@ -41,21 +42,22 @@ class ChipModel:
 
 # Kionix KXP74: +-2 g, ratiometric 0.66 V/g at 3.3 V into a 12-bit ADC -> 819 counts/g
 ACCELEROMETER = ChipModel(
-    part="Kionix KXP74", unit="m/s^2", counts_per_unit=819.0 / 9.81, zero_counts=2048.0,
-    range_units=2 * 9.81, noise_units=0.012, bias_walk_units_per_sqrt_s=0.0002,
+    part="Kionix KXP74", unit="m/s^2", counts_per_unit=parts.ACC_COUNTS_PER_MPS2,
+    zero_counts=parts.ZERO_COUNTS, range_units=parts.ACC_RANGE_MPS2, noise_units=0.008, bias_walk_units_per_sqrt_s=0.00005,
     bias_spread_counts=25.0, scale_spread=0.02, axis_spread_rad=0.004,
 )
 # InvenSense IDG-300: +-500 deg/s, 2 mV/(deg/s) into a 12-bit ADC at 3.0 V -> 2.73 counts
 GYROSCOPE = ChipModel(
-    part="InvenSense IDG-300 (x, y) + second chip (z)", unit="deg/s", counts_per_unit=2.7307,
-    zero_counts=2048.0, range_units=500.0, noise_units=0.08,
+    part="InvenSense IDG-300 (x, y) + second chip (z)", unit="deg/s",
+    counts_per_unit=parts.GYRO_COUNTS_PER_DPS, zero_counts=parts.ZERO_COUNTS,
+    range_units=parts.GYRO_RANGE_DPS, noise_units=0.08,
     bias_walk_units_per_sqrt_s=0.02, bias_spread_counts=20.0, scale_spread=0.03,
     axis_spread_rad=0.012,
 )
 # Aichi AMI601: +-200 uT over the 12-bit range -> about 10 counts/uT
 MAGNETOMETER = ChipModel(
-    part="Aichi AMI601", unit="uT", counts_per_unit=10.0, zero_counts=2048.0,
-    range_units=200.0, noise_units=0.15, bias_walk_units_per_sqrt_s=0.0,
+    part="Aichi AMI601", unit="uT", counts_per_unit=parts.MAG_COUNTS_PER_UT,
+    zero_counts=parts.ZERO_COUNTS, range_units=parts.MAG_RANGE_UT, noise_units=0.15, bias_walk_units_per_sqrt_s=0.0,
     bias_spread_counts=80.0, scale_spread=0.05, axis_spread_rad=0.02,
 )
 

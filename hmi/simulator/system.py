@@ -100,6 +100,12 @@ class SimulationStep:
     """Per sensor id, the ground truth of the step's samples."""
 
 
+def wisp_errors(seed: int, sensor_id: int) -> WispErrors:
+    """The hidden errors of WISP ``sensor_id`` in the world of ``seed``: the same physical
+    WISP in the streaming simulator and on every calibration rig."""
+    return draw_wisp_errors(np.random.default_rng([seed, sensor_id, 0]))
+
+
 class VirtualWisp:
     """One simulated sensor: motion in, counts out."""
 
@@ -142,11 +148,11 @@ class WispSystem:
         motions = motions or {}
         for i in range(settings.n_wisps):
             sid = settings.first_sensor_id + i
-            wisp_rng = np.random.default_rng(rng.integers(2**63))
+            wisp_rng = np.random.default_rng([settings.seed, sid, 1])
             motion = motions.get(sid) or BodySegment(wisp_rng)
             self.wisps.append(VirtualWisp(
                 sensor_id=sid, channel=i // SLOTS_PER_CHANNEL, slot=i % SLOTS_PER_CHANNEL,
-                errors=draw_wisp_errors(wisp_rng), motion=motion, rng=wisp_rng,
+                errors=wisp_errors(settings.seed, sid), motion=motion, rng=wisp_rng,
                 battery_v=float(wisp_rng.uniform(3.9, BATTERY_FULL_V)),
             ))
         self.next_frame = self.start_frame

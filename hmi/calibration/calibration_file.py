@@ -1,0 +1,138 @@
+"""Calibration files: one versioned JSON file per WISP (docs/calibration.md).
+
+For each sensor type the model is ``physical = M @ (raw - b)``: ``b`` in counts, ``M`` in
+units per count, units m/s^2 (accelerometer), deg/s (gyroscope) and unitless, |m| = 1,
+positive towards magnetic north (magnetometer). Each section keeps its provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hmi import __version__
+from hmi.errors import CalibrationError
+from hmi.io.atomic_file import atomic_write
+
+FORMAT = "wisp-hmi calibration"
+VERSION = 1
+SECTIONS = {"accelerometer": "m/s^2", "gyroscope": "deg/s", "magnetometer": "normalised"}
+
+
+@dataclass(frozen=True)
+class SensorCalibration:
+    """``physical = matrix @ (raw - bias_counts)`` for one sensor type."""
+
+    bias_counts: np.ndarray
+    """(3,) float64 counts."""
+    matrix: np.ndarray
+    """(3, 3) float64 physical units per count."""
+    unit: str
+    model: str
+    """Which fit made it, e.g. '8-parameter Newton (paper)'."""
+    residual_rms: float
+    """The fit's own residual, in ``unit`` (lower is better; compared before replacing)."""
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        b = np.asarray(self.bias_counts, dtype=float)
+        m = np.asarray(self.matrix, dtype=float)
+        if b.shape != (3,) or m.shape != (3, 3) or not (np.all(np.isfinite(b))
+                                                        and np.all(np.isfinite(m))):
+            raise CalibrationError("a calibration needs a finite 3-vector bias and 3x3 matrix")
+        object.__setattr__(self, "bias_counts", b)
+        object.__setattr__(self, "matrix", m)
+
+    def apply(self, counts: np.ndarray, bias_counts: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3) counts -> (n, 3) physical; ``bias_counts`` overrides the stored bias
+        (the gyroscope's bias is taken from rest at the start of each run)."""
+        b = self.bias_counts if bias_counts is None else bias_counts
+        return (np.asarray(counts, dtype=float) - b) @ self.matrix.T
+
+    def to_dict(self) -> dict:
+        return {"model": self.model, "unit": self.unit,
+                "bias_counts": self.bias_counts.tolist(), "matrix": self.matrix.tolist(),
+                "residual_rms": self.residual_rms, "provenance": self.provenance}
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str) -> "SensorCalibration":
+        try:
+            return cls(bias_counts=np.array(d["bias_counts"], dtype=float),
+                       matrix=np.array(d["matrix"], dtype=float), unit=str(d["unit"]),
+                       model=str(d["model"]), residual_rms=float(d["residual_rms"]),
+                       provenance=dict(d.get("provenance", {})))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CalibrationError(f"{where} is malformed ({exc}): calibrate again, or restore "
+                                   "the file from a backup") from None
+
+
+@dataclass
+class WispCalibration:
+    """Everything known about one WISP's calibration."""
+
+    sensor_id: int | None = None
+    sections: dict[str, SensorCalibration] = field(default_factory=dict)
+
+    def get(self, section: str) -> SensorCalibration | None:
+        return self.sections.get(section)
+
+    def require(self, section: str, path: str, command: str) -> SensorCalibration:
+        cal = self.sections.get(section)
+        if cal is None:
+            raise CalibrationError(f"{path} has no {section} calibration: run `{command}` first")
+        return cal
+
+    def to_dict(self) -> dict:
+        return {"format": FORMAT, "version": VERSION, "sensor_id": self.sensor_id,
+                **{name: cal.to_dict() for name, cal in self.sections.items()}}
+
+
+def load(path: str) -> WispCalibration:
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise CalibrationError(f"no calibration file at {path}: check the path, or create "
+                               "one with `hmi calibrate accel`") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CalibrationError(f"{path} is not a readable calibration file ({exc}): restore "
+                               "it from a backup or calibrate again") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise CalibrationError(f"{path} is not a wisp-hmi calibration file")
+    if data.get("version") != VERSION:
+        raise CalibrationError(f"{path} is calibration format version {data.get('version')}; "
+                               f"this wisp-hmi reads version {VERSION}: upgrade wisp-hmi")
+    cal = WispCalibration(sensor_id=data.get("sensor_id"))
+    for name in SECTIONS:
+        if name in data:
+            cal.sections[name] = SensorCalibration.from_dict(data[name], f"{path}: {name}")
+    return cal
+
+
+def load_or_empty(path: str | None) -> WispCalibration:
+    return load(path) if path and os.path.exists(path) else WispCalibration()
+
+
+def provenance(procedure: str, sources: list[str], **extra) -> dict:
+    return {"date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "procedure": procedure,
+            "sources": sources, "hmi_version": __version__, **extra}
+
+
+def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration,
+         force: bool = False) -> None:
+    """Store ``new`` as ``section`` of the file at path (other sections kept), atomically.
+
+    An existing section with a lower residual is kept unless ``force``: a worse fit never
+    replaces a better one by accident."""
+    existing = load_or_empty(path).get(section) if os.path.exists(path) else None
+    if existing is not None and not force and new.residual_rms > existing.residual_rms:
+        raise CalibrationError(
+            f"the new {section} fit (residual {new.residual_rms:.4g} {new.unit}) is worse than "
+            f"the one in {path} ({existing.residual_rms:.4g}): kept the old one; add --force "
+            "to replace it anyway")
+    cal.sections[section] = new
+    atomic_write(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])
