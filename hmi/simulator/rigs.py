@@ -165,27 +165,37 @@ def pendulum_run(seed: int, sensor_id: int, orientation: int, *, run: int | None
 
 
 def hand_rotation(seed: int, sensor_id: int, *, run: int = 0, aim_error_deg: float = 8.0,
-                  tumble_s: float = 20.0) -> RigRecording:
-    """The run-time magnetometer procedure: each axis to north and south, then tumbling."""
+                  feedback: bool = False, tumble_s: float = 20.0) -> RigRecording:
+    """The run-time magnetometer procedure: each axis to north and south, then tumbling.
+
+    Without ``feedback`` a person aims each axis at the field line and misses by about
+    ``aim_error_deg``, as in the paper. With it, live coverage feedback guides them: they
+    circle the field line with a shrinking radius until the feedback says 'reached'."""
     rng = np.random.default_rng([seed, sensor_id, 300 + run])
     from hmi.simulator.motion import FIELD_NWU_UT
 
     north = FIELD_NWU_UT / np.linalg.norm(FIELD_NWU_UT)
+    spread = np.radians(aim_error_deg) / np.sqrt(2)
     targets = []
     for axis in rng.permutation(6):
         v = np.zeros(3)
         v[axis % 3] = 1.0 if axis < 3 else -1.0
         aim, _ = Rotation.align_vectors([north], [v])  # sensor axis v onto the field line
-        miss = Rotation.from_rotvec(rng.normal(0, np.radians(aim_error_deg) / np.sqrt(2), 3))
-        targets.append(miss * aim)
+        miss = Rotation.from_rotvec(rng.normal(0, spread, 3))
+        targets.append((aim if feedback else miss * aim, v))
+    search_s = 4.0
     segments = [(1.0, hold())]
     current = Rotation.identity()
-    for target in targets:
-        step = (current.inv() * target).as_rotvec()
+    for target, v in targets:
+        start = target * Rotation.from_rotvec(_perpendicular(v) * 2 * spread) if feedback else target
+        step = (current.inv() * start).as_rotvec()
         angle = np.linalg.norm(step)
         segments.append((2.0, turn(step / angle, np.degrees(angle), 2.0)))
+        if feedback:
+            segments.append((search_s, _spiral(v, 2 * spread, search_s)))
         segments.append((1.0, hold()))
-        current = target
+        current = start * (_spiral(v, 2 * spread, search_s)(np.array([search_s]))[0]
+                           if feedback else Rotation.identity())
     path = Sequence(Rotation.identity(), segments)
 
     tumble_axes = rng.normal(size=(3, 3))
@@ -204,6 +214,29 @@ def hand_rotation(seed: int, sensor_id: int, *, run: int = 0, aim_error_deg: flo
     duration = path.duration_s + tumble_s
     t_s, counts, truth = _sample(rig_wisp(seed, sensor_id, Hand(), 300 + run), duration)
     return RigRecording(t_s, counts, truth)
+
+
+def _perpendicular(v: np.ndarray) -> np.ndarray:
+    e = np.array([1.0, 0, 0]) if abs(v[0]) < 0.9 else np.array([0, 1.0, 0])
+    e = e - (e @ v) * v
+    return e / np.linalg.norm(e)
+
+
+def _spiral(v: np.ndarray, radius_rad: float, duration_s: float, turns_per_s: float = 1.0):
+    """A Sequence step: the axis v circles its starting line with a shrinking radius; the
+    step is relative to the start, which is offset from the centre by ``radius_rad``."""
+    e1 = _perpendicular(v)
+    e2 = np.cross(v, e1)
+    offset = Rotation.from_rotvec(e1 * radius_rad)
+
+    def step(tau):
+        tau = np.asarray(tau, dtype=float)
+        r = radius_rad * np.clip(1 - tau / duration_s, 0, 1)
+        a = 2 * np.pi * turns_per_s * tau
+        around = Rotation.from_rotvec(np.outer(r * np.cos(a), e1) + np.outer(r * np.sin(a), e2))
+        return offset.inv() * around
+
+    return step
 
 
 GIMBAL_MOUNTINGS = {
