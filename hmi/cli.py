@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
 
+    from hmi.cli_calibrate import add_parsers
+
+    add_parsers(sub)
+
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
                        "move them all).")
@@ -157,6 +161,11 @@ def _dispatch(args, console: Console) -> int:
                           "`hmi simulate` for a simulated one)")
         for port in ports:
             console.print(f"{port.device}\t{port.description}", highlight=False)
+    elif args.job in ("calibrate", "rig"):
+        from hmi.cli_calibrate import dispatch
+
+        for line in dispatch(args):
+            console.print(line, highlight=False, markup=False)
     elif args.job == "paths":
         from hmi.paths import KINDS, user_paths
 

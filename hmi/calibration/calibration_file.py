@@ -126,9 +126,14 @@ def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration,
          force: bool = False) -> None:
     """Store ``new`` as ``section`` of the file at path (other sections kept), atomically.
 
-    An existing section with a lower residual is kept unless ``force``: a worse fit never
-    replaces a better one by accident."""
+    An existing section with a lower residual, or made by another method (whose residual
+    does not compare), is kept unless ``force``: a worse fit never replaces a better one by
+    accident."""
     existing = load_or_empty(path).get(section) if os.path.exists(path) else None
+    if existing is not None and not force and existing.model != new.model:
+        raise CalibrationError(
+            f"{path} holds a {section} fit made another way ({existing.model}); the two "
+            "residuals do not compare: kept the old one; add --force to replace it")
     if existing is not None and not force and new.residual_rms > existing.residual_rms:
         raise CalibrationError(
             f"the new {section} fit (residual {new.residual_rms:.4g} {new.unit}) is worse than "

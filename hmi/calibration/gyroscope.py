@@ -214,32 +214,49 @@ class BiasTrackerSettings:
 
 
 class RestBiasTracker:
-    """Follows the gyroscope bias during use: while the sensor is still, the bias moves
-    towards the mean reading with a time constant; while it moves, the bias is held."""
+    """Follows the gyroscope bias during use: while the sensor is still (every axis'
+    deviation over the last window below ``still_dps``), the bias moves towards the
+    window's mean with a time constant; while it moves, the bias is held."""
 
     def __init__(self, bias_counts: np.ndarray, counts_per_dps: float,
                  settings: BiasTrackerSettings = BiasTrackerSettings()):
         self.bias_counts = np.asarray(bias_counts, dtype=float).copy()
         self._counts_per_dps = counts_per_dps
         self.settings = settings
-        self._window: list[np.ndarray] = []
-        self._window_t: list[float] = []
+        self._history_t = np.empty(0)
+        self._history = np.empty((0, 3))
 
     def update(self, t_s: np.ndarray, gyro_counts: np.ndarray) -> np.ndarray:
-        """Feed samples; returns (n, 3) the bias in force at each sample."""
-        out = np.empty((len(t_s), 3))
-        for i, (t, g) in enumerate(zip(t_s, np.asarray(gyro_counts, dtype=float))):
-            self._window.append(g)
-            self._window_t.append(t)
-            while self._window_t[0] < t - self.settings.window_s:
-                self._window.pop(0)
-                self._window_t.pop(0)
-            span = self._window_t[-1] - self._window_t[0]
-            if span >= 0.9 * self.settings.window_s:
-                w = np.array(self._window)
-                if np.all(w.std(axis=0) / self._counts_per_dps < self.settings.still_dps):
-                    dt = (t - self._window_t[-2]) if len(self._window_t) > 1 else 0.0
-                    k = min(1.0, dt / self.settings.time_constant_s)
-                    self.bias_counts += k * (w.mean(axis=0) - self.bias_counts)
-            out[i] = self.bias_counts
+        """Feed samples (in time order); returns (n, 3) the bias in force at each sample."""
+        t_s = np.asarray(t_s, dtype=float)
+        g = np.asarray(gyro_counts, dtype=float)
+        n = len(t_s)
+        if n == 0:
+            return np.empty((0, 3))
+        rate = 1.0 / np.median(np.diff(t_s)) if n > 1 else 40.0
+        window = max(3, int(round(self.settings.window_s * rate)))
+        all_t = np.concatenate([self._history_t, t_s])
+        all_g = np.vstack([self._history, g])
+        h = len(self._history_t)
+        # trailing-window mean and deviation at every new sample, by cumulative sums
+        c1 = np.vstack([np.zeros((1, 3)), np.cumsum(all_g, axis=0)])
+        c2 = np.vstack([np.zeros((1, 3)), np.cumsum(all_g**2, axis=0)])
+        end = np.arange(h + 1, h + n + 1)
+        start = np.maximum(end - window, 0)
+        count = (end - start)[:, None]
+        mean = (c1[end] - c1[start]) / count
+        sd = np.sqrt(np.maximum((c2[end] - c2[start]) / count - mean**2, 0.0))
+        full = (end - start) == window
+        still = full & np.all(sd / self._counts_per_dps < self.settings.still_dps, axis=1)
+        dt = np.diff(all_t)[h - 1:] if h else np.concatenate([[0.0], np.diff(t_s)])
+        gain = np.where(still, np.minimum(1.0, dt / self.settings.time_constant_s), 0.0)
+        out = np.empty((n, 3))
+        bias = self.bias_counts
+        for i in range(n):
+            if gain[i]:
+                bias = bias + gain[i] * (mean[i] - bias)
+            out[i] = bias
+        self.bias_counts = bias
+        keep = max(window - 1, 0)
+        self._history_t, self._history = all_t[-keep:], all_g[-keep:]
         return out

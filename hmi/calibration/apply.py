@@ -1,0 +1,113 @@
+"""Applying a calibration: raw counts to m/s^2, deg/s and unit field, offline and live.
+
+The gyroscope's bias is the one thing a stored calibration cannot know (it wanders): as
+the paper does in the field, a recording or stream that starts at rest takes its bias from
+that rest, and while in use :class:`RestBiasTracker` follows it whenever the sensor is
+still. Without a rest at the start, the stored bias is used and the notes say so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hmi.calibration.calibration_file import WispCalibration
+from hmi.calibration.gyroscope import RestBiasTracker, rest_at_start
+from hmi.calibration.recording_csv import RawRecording
+from hmi.errors import CalibrationError
+from hmi.io import parts
+from hmi.io.samples import SampleBlock
+
+CALIBRATED_COLUMNS = {
+    "accelerometer": ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2"),
+    "gyroscope": ("gyro_x_dps", "gyro_y_dps", "gyro_z_dps"),
+    "magnetometer": ("mag_x_norm", "mag_y_norm", "mag_z_norm"),
+}
+_GROUP = {"accelerometer": slice(0, 3), "gyroscope": slice(3, 6), "magnetometer": slice(6, 9)}
+
+
+def calibrate_recording(cal: WispCalibration, rec: RawRecording,
+                        track_gyro_bias: bool = True) -> tuple[dict[str, np.ndarray], list[str]]:
+    """Calibrated (n, 3) arrays per section present in both the file and the recording,
+    and notes for the user."""
+    out, notes = {}, []
+    groups = {"accelerometer": "acc", "gyroscope": "gyro", "magnetometer": "mag"}
+    for section, group in groups.items():
+        sc = cal.get(section)
+        if sc is None:
+            notes.append(f"no {section} calibration: its columns are left out")
+            continue
+        if not rec.has(group):
+            notes.append(f"the recording has no {group} columns: no {section} output")
+            continue
+        counts = rec.group(group)
+        if section != "gyroscope":
+            out[section] = sc.apply(counts)
+            continue
+        try:
+            a, b = rest_at_start(rec)
+            bias = counts[a:b].mean(axis=0)
+            notes.append(f"gyroscope bias from the rest in the first {rec.t_s[b - 1] - rec.t_s[0]:.1f} s")
+        except CalibrationError:
+            bias = sc.bias_counts
+            notes.append("the recording does not start at rest: the stored gyroscope bias is "
+                         "used (it may have wandered; start recordings with 3 s of rest)")
+        if track_gyro_bias:
+            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS)
+            biases = tracker.update(rec.t_s, counts)
+            out[section] = np.einsum("ij,nj->ni", sc.matrix, counts - biases)
+        else:
+            out[section] = sc.apply(counts, bias)
+    return out, notes
+
+
+@dataclass(frozen=True)
+class CalibratedBlock:
+    """One sensor's samples in physical units (sensor = accelerometer frame)."""
+
+    sensor_id: int
+    t_s: np.ndarray
+    """(n,) float64 sensor clock, seconds."""
+    host_t_s: np.ndarray
+    """(n,) float64 host monotonic seconds."""
+    acc_mps2: np.ndarray
+    """(n, 3) float64 specific force, m/s^2."""
+    gyro_dps: np.ndarray
+    """(n, 3) float64 angular rate, deg/s."""
+    mag_norm: np.ndarray | None
+    """(n, 3) float64 unit field (|m| = 1, towards magnetic north), or None when the
+    magnetometer is not calibrated."""
+
+
+class StreamCalibrator:
+    """The live calibration stage: SampleBlock in, CalibratedBlock out, per sensor.
+
+    The gyroscope bias starts from the stored one, is replaced by the first still second
+    of the stream, and is tracked at rest from then on."""
+
+    def __init__(self, calibrations: dict[int, WispCalibration]):
+        self._cals = calibrations
+        self._trackers: dict[int, RestBiasTracker] = {}
+
+    def process(self, block: SampleBlock) -> CalibratedBlock | None:
+        cal = self._cals.get(block.sensor_id)
+        if cal is None:
+            return None
+        acc_cal, gyro_cal = cal.get("accelerometer"), cal.get("gyroscope")
+        if acc_cal is None or gyro_cal is None:
+            raise CalibrationError(f"the calibration of sensor {block.sensor_id} lacks the "
+                                   "accelerometer or gyroscope: calibrate both")
+        tracker = self._trackers.get(block.sensor_id)
+        if tracker is None:
+            tracker = self._trackers[block.sensor_id] = RestBiasTracker(
+                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS)
+        counts = block.counts.astype(float)
+        bias = tracker.update(block.t_s, counts[:, 3:6])
+        mag_cal = cal.get("magnetometer")
+        return CalibratedBlock(
+            sensor_id=block.sensor_id, t_s=block.t_s, host_t_s=block.host_t_s,
+            acc_mps2=acc_cal.apply(counts[:, 0:3]),
+            gyro_dps=np.einsum("ij,nj->ni", gyro_cal.matrix, counts[:, 3:6] - bias),
+            mag_norm=mag_cal.apply(counts[:, 6:9]) if mag_cal else None,
+        )

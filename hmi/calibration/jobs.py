@@ -1,0 +1,151 @@
+"""The calibration commands, wired: read inputs, fit, store, say what happened.
+
+Each job returns the lines it wants printed; the command line prints them.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from hmi.calibration import calibration_file as cf
+from hmi.calibration.accelerometer import (
+    EightParameterCalibrator,
+    NineParameterCalibrator,
+    check_poses,
+    find_poses,
+)
+from hmi.calibration.apply import CALIBRATED_COLUMNS, calibrate_recording
+from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
+from hmi.calibration.gyro_from_poses import PoseGyroCalibrator
+from hmi.calibration.magnetometer import (
+    EllipsoidCalibrator,
+    MinMaxCalibrator,
+    align_to_accelerometer,
+)
+from hmi.calibration.recording_csv import read_encoder, read_recording
+from hmi.errors import CalibrationError
+from hmi.io.atomic_file import atomic_write
+
+
+def _start_file(out: str, base: str | None) -> cf.WispCalibration:
+    """What the new file builds on: --cal when given, else the existing --out, else empty.
+    A file at --out that is not a calibration is never overwritten."""
+    if os.path.exists(out):
+        cf.load(out)  # raises if it is something else
+    if base:
+        return cf.load(base)
+    return cf.load_or_empty(out)
+
+
+def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
+                    gravity_mps2: float, force: bool, base: str | None = None) -> list[str]:
+    cal = _start_file(out, base)
+    rec = read_recording(rec_path, sensor)
+    poses = find_poses(rec)
+    coverage = check_poses(poses, rec_path, min_poses=9 if model == "9" else 8)
+    fits = {"8": EightParameterCalibrator(gravity_mps2).fit(poses.mean_counts),
+            "9": NineParameterCalibrator(gravity_mps2).fit(poses.mean_counts)}
+    chosen = fits[model]
+    section = cf.SensorCalibration(
+        bias_counts=chosen.bias_counts_, matrix=chosen.matrix_, unit="m/s^2",
+        model=chosen.model, residual_rms=chosen.residual_rms_mps2,
+        provenance=cf.provenance(
+            f"{coverage['n_poses']} static poses found in one recording", [rec_path],
+            gravity_mps2=gravity_mps2, coverage=coverage,
+            pose_residuals_mps2=chosen.residuals_mps2_.tolist(),
+            compared={f.model: f.residual_rms_mps2 for f in fits.values()}))
+    cal.sensor_id = cal.sensor_id if sensor is None else sensor
+    cf.save(out, cal, "accelerometer", section, force)
+    lines = [f"{coverage['n_poses']} still poses; {chosen.model}: residual "
+             f"{chosen.residual_rms_mps2 * 1000:.2f} mm/s^2 RMS over the poses"]
+    for f in fits.values():
+        if f is not chosen:
+            lines.append(f"(the {f.model} model: {f.residual_rms_mps2 * 1000:.2f} mm/s^2)")
+    lines.append(f"wrote the accelerometer calibration to {out}")
+    return lines
+
+
+def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
+                   sensor: int | None, force: bool, poses_path: str | None = None) -> list[str]:
+    cal = _start_file(out, cal_path)
+    acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
+    if poses_path:
+        rec = read_recording(poses_path, sensor)
+        fit = PoseGyroCalibrator(acc).fit(rec)
+        section = fit.calibration([poses_path])
+        what = f"{fit.n_moves_} moves between still poses (no pendulum)"
+    else:
+        if not runs:
+            raise CalibrationError("give pendulum runs (--run REC.csv ENC.csv, repeated) or "
+                                   "--poses REC.csv for the equipment-free method")
+        pendulum = [PendulumRun(read_recording(r, sensor), read_encoder(e)) for r, e in runs]
+        fit = PendulumCalibrator(acc).fit(pendulum)
+        section = fit.calibration([p for run in runs for p in run])
+        what = f"{len(runs)} pendulum runs"
+    cf.save(out, cal, "gyroscope", section, force)
+    return [f"{what}: residual {section.residual_rms:.3f} deg/s RMS",
+            f"wrote the accelerometer and gyroscope calibration to {out}"]
+
+
+def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int | None,
+                  method: str, align_path: str | None, force: bool) -> list[str]:
+    cal = _start_file(out, cal_path)
+    rec = read_recording(rec_path, sensor)
+    counts = rec.group("mag")
+    fit = MinMaxCalibrator().fit(counts) if method == "minmax" else EllipsoidCalibrator().fit(counts)
+    matrix, lines = fit.matrix_, []
+    alignment = None
+    acc = cal.get("accelerometer")
+    if align_path and acc is None:
+        raise CalibrationError(f"aligning needs the accelerometer calibration: give --cal "
+                               "with one (hmi calibrate accel)")
+    if acc is not None and align_path:
+        poses_rec = read_recording(align_path, sensor)
+        poses = find_poses(poses_rec)
+        up = np.array([acc.apply(poses_rec.group("acc")[a:b]).mean(axis=0) for a, b in poses.intervals])
+        mu = np.array([fit.transform(poses_rec.group("mag")[a:b]).mean(axis=0)
+                       for a, b in poses.intervals])
+        rotation, cos_dip = align_to_accelerometer(mu, up)
+        matrix = rotation @ matrix
+        alignment = {"poses": len(up), "source": align_path,
+                     "rotation_deg": float(np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))),
+                     "dip_deg": float(np.degrees(np.arcsin(-cos_dip)))}
+        lines.append(f"aligned to the accelerometer with {len(up)} still poses: turned by "
+                     f"{alignment['rotation_deg']:.2f} degrees; dip {alignment['dip_deg']:.1f} degrees")
+    coverage = fit.coverage_
+    section = cf.SensorCalibration(
+        bias_counts=fit.bias_counts_, matrix=matrix, unit="normalised", model=fit.model,
+        residual_rms=fit.residual_rms,
+        provenance=cf.provenance("run-time rotation", [rec_path], coverage_deg=coverage,
+                                 alignment=alignment,
+                                 sphere_coverage=getattr(fit, "sphere_coverage_", None)))
+    cal.sensor_id = cal.sensor_id if sensor is None else sensor
+    cf.save(out, cal, "magnetometer", section, force)
+    worst = max(coverage, key=coverage.get)
+    lines.insert(0, f"{fit.model}: |m| residual {fit.residual_rms:.4f} RMS; closest approach "
+                 "to north per axis: " + ", ".join(f"{k} {v:.1f} deg" for k, v in coverage.items()))
+    if coverage[worst] > 10:
+        lines.append(f"{worst} never came within 10 degrees of magnetic north: rotate again, "
+                     "pointing that axis north, for a better fit")
+    lines.append(f"wrote the magnetometer calibration to {out}")
+    return lines
+
+
+def apply_calibration(cal_path: str, in_path: str, out: str, *, sensor: int | None) -> list[str]:
+    cal = cf.load(cal_path)
+    rec = read_recording(in_path, sensor)
+    arrays, notes = calibrate_recording(cal, rec)
+    if not arrays:
+        raise CalibrationError(f"nothing to calibrate: {cal_path} and {in_path} share no sensor")
+    names = [c for section in CALIBRATED_COLUMNS if section in arrays for c in CALIBRATED_COLUMNS[section]]
+    values = np.hstack([arrays[s] for s in CALIBRATED_COLUMNS if s in arrays])
+
+    def lines():
+        yield ",".join([*rec.header, *names]) + "\n"
+        for row, cal_row in zip(rec.rows, values):
+            yield ",".join([*row, *(f"{v:.5f}" for v in cal_row)]) + "\n"
+
+    atomic_write(out, lines())
+    return [*notes, f"wrote {len(rec.rows)} rows with {', '.join(names)} to {out}"]

@@ -1,0 +1,130 @@
+"""The ``hmi calibrate`` and ``hmi rig`` jobs of the command line."""
+
+from __future__ import annotations
+
+import argparse
+
+from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
+
+CALIBRATE_HELP = """\
+Calibrate one WISP, step by step, into one JSON file (docs/calibration.md):
+  hmi calibrate accel REC.csv --out CAL.json
+  hmi calibrate gyro --cal CAL.json --run REC.csv ENC.csv [--run ...] --out CAL.json
+  hmi calibrate mag REC.csv --cal CAL.json --out CAL.json
+  hmi calibrate apply --cal CAL.json IN.csv --out OUT.csv
+  hmi calibrate report --cal CAL.json --accel REC.csv ... --out FOLDER
+Recordings are CSV: t_s, then raw counts acc_x..mag_z (extra columns ignored)."""
+
+
+def add_parsers(sub) -> None:
+    cal = sub.add_parser("calibrate", help="calibrate a WISP's accelerometer, gyroscope, magnetometer",
+                         description=CALIBRATE_HELP,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    steps = cal.add_subparsers(dest="step", metavar="STEP", required=True)
+
+    def common(p, out_help="calibration file to write (other sections in it are kept)"):
+        p.add_argument("--out", required=True, metavar="CAL.json", help=out_help)
+        p.add_argument("--sensor", type=int, default=None, metavar="ID",
+                       help="which WISP, when the CSV has a sensor column with several")
+        p.add_argument("--force", action="store_true",
+                       help="replace a stored fit even when the new one is worse")
+
+    p = steps.add_parser("accel", help="from still poses in one recording",
+                         description="Finds the still poses in one continuous recording "
+                         "(hold each of 18 orientations still for 3-5 s), checks their "
+                         "number and spread, and fits the accelerometer so that |a| = g.")
+    p.add_argument("recording", metavar="REC.csv")
+    common(p)
+    p.add_argument("--model", choices=("9", "8"), default="9",
+                   help="9: bias, scale, non-orthogonality (default); 8: the paper's model")
+    p.add_argument("--gravity", type=float, default=9.81, metavar="MPS2",
+                   help="local gravity in m/s^2 (default 9.81, the paper's)")
+    p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
+
+    p = steps.add_parser("gyro", help="against pendulum runs, or from still poses",
+                         description="Fits the gyroscope's 3x3 matrix (misalignment, "
+                         "non-orthogonality, units) against the pendulum's encoder, using the "
+                         "accelerometer calibration in --cal. Each run must start with 3 s of "
+                         "rest (the bias comes from it). Without a pendulum: --poses REC.csv.")
+    p.add_argument("--cal", required=True, metavar="CAL.json",
+                   help="file with the accelerometer calibration")
+    p.add_argument("--run", nargs=2, action="append", default=[], metavar=("REC.csv", "ENC.csv"),
+                   help="a pendulum run: the WISP recording and its encoder file (t_s,angle_deg)")
+    p.add_argument("--poses", metavar="REC.csv", default=None,
+                   help="equipment-free: a recording of still poses with moves between")
+    common(p, "file to write (holds the accelerometer and the gyroscope)")
+
+    p = steps.add_parser("mag", help="the run-time procedure: rotate, each axis north and south",
+                         description="Rotate the sensor until each axis has pointed to "
+                         "magnetic north and south, then tumble it a while. Fits an ellipsoid "
+                         "when the readings cover enough directions, else min/max.")
+    p.add_argument("recording", metavar="REC.csv")
+    p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
+    p.add_argument("--method", choices=("ellipsoid", "minmax"), default="ellipsoid")
+    p.add_argument("--align", metavar="POSES.csv", default=None,
+                   help="turn the magnetometer's axes onto the accelerometer's using the "
+                   "still poses of this recording (e.g. the accelerometer's)")
+    common(p)
+
+    p = steps.add_parser("apply", help="add calibrated columns to a recording",
+                         description="Writes IN's columns plus acc_*_mps2, gyro_*_dps, "
+                         "mag_*_norm. A recording that starts at rest takes its gyroscope bias "
+                         "from that rest, and the bias is followed whenever the sensor is still.")
+    p.add_argument("--cal", required=True, metavar="CAL.json")
+    p.add_argument("input", metavar="IN.csv")
+    p.add_argument("--out", required=True, metavar="OUT.csv")
+    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+
+    p = steps.add_parser("report", help="a Table-1-style report with plots",
+                         description="Measures a calibration the way the paper's Table 1 "
+                         "does, and draws pose coverage, residuals, the pendulum alignment and "
+                         "the magnetometer coverage.")
+    p.add_argument("--cal", required=True, metavar="CAL.json")
+    p.add_argument("--accel", metavar="REC.csv", help="still-pose recording")
+    p.add_argument("--run", nargs=2, action="append", default=[], metavar=("REC.csv", "ENC.csv"))
+    p.add_argument("--mag", metavar="REC.csv", help="run-time rotation recording")
+    p.add_argument("--gimbal", nargs=3, action="append", default=[],
+                   metavar=("MOUNTING", "REC.csv", "ENC.csv"),
+                   help=f"motorised gimbal runs, mountings {', '.join(GIMBAL_MOUNTINGS)}")
+    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    p.add_argument("--out", required=True, metavar="FOLDER")
+
+    rig = sub.add_parser("rig", help="simulated calibration rig runs as CSV files",
+                         description="Runs one of the paper's calibration rigs with a simulated "
+                         "WISP and writes OUT.csv (and OUT.enc.csv) with the truth beside.")
+    rig.add_argument("rig", choices=("fixture", "pendulum", "hand", "gimbal"))
+    rig.add_argument("--seed", type=int, default=1)
+    rig.add_argument("--sensor", type=int, default=1, help="which simulated WISP (default 1)")
+    rig.add_argument("--orientation", type=int, default=0, choices=range(18), metavar="0-17",
+                     help="pendulum: the gimbal's locked orientation")
+    rig.add_argument("--mounting", choices=tuple(GIMBAL_MOUNTINGS), default="z-up",
+                     help="gimbal: which axis points up")
+    rig.add_argument("--feedback", action="store_true",
+                     help="hand: follow live coverage feedback (aim until within a degree)")
+    rig.add_argument("--out", required=True, metavar="PREFIX")
+
+
+def dispatch(args) -> list[str]:
+    if args.job == "rig":
+        from hmi.simulator.rig_files import write_rig
+
+        return write_rig(args.rig, seed=args.seed, sensor=args.sensor, out=args.out,
+                         orientation=args.orientation, mounting=args.mounting,
+                         feedback=args.feedback)
+    from hmi.calibration import jobs
+
+    if args.step == "accel":
+        return jobs.calibrate_accel(args.recording, args.out, sensor=args.sensor,
+                                    model=args.model, gravity_mps2=args.gravity,
+                                    force=args.force, base=args.cal)
+    if args.step == "gyro":
+        return jobs.calibrate_gyro(args.cal, [tuple(r) for r in args.run], args.out,
+                                   sensor=args.sensor, force=args.force, poses_path=args.poses)
+    if args.step == "mag":
+        return jobs.calibrate_mag(args.recording, args.cal, args.out, sensor=args.sensor,
+                                  method=args.method, align_path=args.align, force=args.force)
+    if args.step == "apply":
+        return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)
+    from hmi.calibration.report import write_report
+
+    return write_report(args)
