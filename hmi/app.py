@@ -176,12 +176,57 @@ def load_samples(path: str):
     return blocks, 0
 
 
-def run_export(*, path: str, csv_path: str, console: Console) -> int:
+def run_export(*, path: str, csv_path: str, console: Console,
+               cal_paths: list[str] = ()) -> int:
     blocks, damaged = load_samples(path)
-    rows = write_samples_csv(csv_path, blocks)
+    columns, extra = (), None
+    if cal_paths:
+        columns, extra = _calibrated_columns(blocks, cal_paths, console)
+    rows = write_samples_csv(csv_path, blocks, extra_columns=columns, extra=extra)
     note = f" ({damaged} unreadable bytes skipped)" if damaged else ""
     console.print(f"wrote {rows} rows to {csv_path}{note}")
     return rows
+
+
+def _calibrated_columns(blocks, cal_paths, console):
+    """Calibrated columns for the export, per block; each calibration file names its
+    sensor. Sensors without a calibration get empty cells."""
+    from hmi.calibration import calibration_file as cf
+    from hmi.calibration.apply import CALIBRATED_COLUMNS, calibrate_recording
+    from hmi.calibration.recording_csv import RawRecording
+    from hmi.io.protocol import CHANNELS
+    from hmi.io.recording import join_blocks
+
+    cals = {}
+    for cal_path in cal_paths:
+        cal = cf.load(cal_path)
+        if cal.sensor_id is None:
+            raise HmiError(f"{cal_path} does not say which sensor it is for: calibrate with "
+                           "--sensor ID, or export that sensor alone")
+        cals[int(cal.sensor_id)] = cal
+    columns = tuple(c for names in CALIBRATED_COLUMNS.values() for c in names)
+    per_sensor = {}
+    for sid, cal in cals.items():
+        mine = [b for b in blocks if b.sensor_id == sid]
+        if not mine:
+            console.print(f"sensor {sid} (from its calibration file) is not in the recording")
+            continue
+        joined = join_blocks(mine, sid)
+        rec = RawRecording(f"sensor {sid}", joined.t_s,
+                           {c: joined.counts[:, i].astype(float) for i, c in enumerate(CHANNELS)},
+                           [], [])
+        arrays, notes = calibrate_recording(cal, rec)
+        for note in notes:
+            console.print(f"sensor {sid}: {note}")
+        values = np.full((len(joined), len(columns)), np.nan)
+        for section, names in CALIBRATED_COLUMNS.items():
+            if section in arrays:
+                at = columns.index(names[0])
+                values[:, at:at + 3] = arrays[section]
+        per_sensor[sid] = iter(np.split(values, np.cumsum([len(b) for b in mine])[:-1]))
+    extra = [next(per_sensor[b.sensor_id]) if b.sensor_id in per_sensor
+             else np.full((len(b), len(columns)), np.nan) for b in blocks]
+    return columns, extra
 
 
 def run_simulate_capture(*, out: str, seconds: float, settings: SimulationSettings,

@@ -101,6 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "sensor, then the raw counts acc_x..mag_z.")
     p.add_argument("file", metavar="IN", help="a log or a byte capture")
     p.add_argument("--csv", required=True, metavar="OUT", help="CSV file to write")
+    p.add_argument("--cal", action="append", default=[], metavar="CAL.json",
+                   help="add calibrated columns (acc_*_mps2, gyro_*_dps, mag_*_norm) for the "
+                   "sensor this file calibrates; repeat for more sensors")
 
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
@@ -151,7 +154,7 @@ def _dispatch(args, console: Console) -> int:
     elif args.job == "replay":
         app.run_replay(path=args.file, fast=args.fast, console=console)
     elif args.job == "export":
-        app.run_export(path=args.file, csv_path=args.csv, console=console)
+        app.run_export(path=args.file, csv_path=args.csv, console=console, cal_paths=args.cal)
     elif args.job == "ports":
         from serial.tools import list_ports
 

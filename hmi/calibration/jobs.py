@@ -56,7 +56,7 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
             gravity_mps2=gravity_mps2, coverage=coverage,
             pose_residuals_mps2=chosen.residuals_mps2_.tolist(),
             compared={f.model: f.residual_rms_mps2 for f in fits.values()}))
-    cal.sensor_id = cal.sensor_id if sensor is None else sensor
+    cal.sensor_id = rec.sensor_id if rec.sensor_id is not None else cal.sensor_id
     cf.save(out, cal, "accelerometer", section, force)
     lines = [f"{coverage['n_poses']} still poses; {chosen.model}: residual "
              f"{chosen.residual_rms_mps2 * 1000:.2f} mm/s^2 RMS over the poses"]
@@ -121,7 +121,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
         provenance=cf.provenance("run-time rotation", [rec_path], coverage_deg=coverage,
                                  alignment=alignment,
                                  sphere_coverage=getattr(fit, "sphere_coverage_", None)))
-    cal.sensor_id = cal.sensor_id if sensor is None else sensor
+    cal.sensor_id = rec.sensor_id if rec.sensor_id is not None else cal.sensor_id
     cf.save(out, cal, "magnetometer", section, force)
     worst = max(coverage, key=coverage.get)
     lines.insert(0, f"{fit.model}: |m| residual {fit.residual_rms:.4f} RMS; closest approach "

@@ -28,7 +28,7 @@ from hmi.errors import CalibrationError
 
 _AXES = {"+X": (1, 0, 0), "-X": (-1, 0, 0), "+Y": (0, 1, 0), "-Y": (0, -1, 0),
          "+Z": (0, 0, 1), "-Z": (0, 0, -1)}
-MIN_COVERAGE = 0.7
+MIN_COVERAGE = 0.8
 
 
 def direction_coverage(m: np.ndarray) -> dict[str, float]:
@@ -39,7 +39,7 @@ def direction_coverage(m: np.ndarray) -> dict[str, float]:
             for name, d in _AXES.items()}
 
 
-def sphere_coverage(m: np.ndarray, n_bins: int = 64, max_angle_deg: float = 30.0) -> float:
+def sphere_coverage(m: np.ndarray, n_bins: int = 64, max_angle_deg: float = 20.0) -> float:
     """Fraction of evenly spread directions that have a reading within max_angle_deg."""
     k = np.arange(n_bins) + 0.5
     phi = np.arccos(1 - 2 * k / n_bins)
@@ -48,6 +48,13 @@ def sphere_coverage(m: np.ndarray, n_bins: int = 64, max_angle_deg: float = 30.0
     unit = m / np.linalg.norm(m, axis=1, keepdims=True)
     near = (unit @ bins.T).max(axis=0) > np.cos(np.radians(max_angle_deg))
     return float(near.mean())
+
+
+def sphere_centre(x: np.ndarray) -> np.ndarray:
+    """Least-squares centre of a sphere through the points: |x|^2 = 2 c.x + k is linear."""
+    design = np.column_stack([2 * x, np.ones(len(x))])
+    sol, *_ = np.linalg.lstsq(design, np.sum(x**2, axis=1), rcond=None)
+    return sol[:3]
 
 
 class _Fitted:
@@ -82,6 +89,10 @@ class MinMaxCalibrator(_Fitted):
         if np.any(half < 1):
             raise CalibrationError("an axis of the magnetometer never changed: rotate the "
                                    "sensor so that every axis points north and south")
+        weak = [axis for axis, h in zip("XYZ", half) if h < 0.3 * half.max()]
+        if weak:
+            raise CalibrationError(f"the magnetometer's {', '.join(weak)} axis barely changed: "
+                                   "rotate until that axis has pointed north and south too")
         self.bias_counts_ = (hi + lo) / 2
         self.matrix_ = np.diag(1.0 / half)
         self.residual_rms_ = float(np.sqrt(np.mean((np.linalg.norm(self.transform(x), axis=1) - 1) ** 2)))
@@ -98,7 +109,9 @@ class EllipsoidCalibrator(_Fitted):
     def fit(self, counts: np.ndarray) -> "EllipsoidCalibrator":
         x = np.asarray(counts, dtype=float)
         fallback = MinMaxCalibrator().fit(x)
-        self.sphere_coverage_ = sphere_coverage(fallback.transform(x))
+        # coverage about a fitted sphere's centre: well-posed even when the readings cover
+        # only part of the sphere, where min/max's centre and the ellipsoid are not
+        self.sphere_coverage_ = sphere_coverage(x - sphere_centre(x))
         self.fell_back_ = self.sphere_coverage_ < self.min_coverage
         if self.fell_back_:
             self.model = (f"min/max (fallback: readings cover {100 * self.sphere_coverage_:.0f} % "

@@ -31,6 +31,8 @@ class RawRecording:
     header: list[str]
     rows: list[list[str]]
     """The file's rows as text (kept so that ``apply`` can copy the input's columns)."""
+    sensor_id: int | None = None
+    """The WISP, when the file has a sensor column."""
 
     @property
     def rate_hz(self) -> float:
@@ -113,9 +115,10 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     if not header or header[0] != "t_s":
         raise CalibrationError(f"{path}: the first column must be t_s (seconds), not "
                                f"{header[0] if header else 'nothing'!r}")
+    sensor_id = sensor
     if "sensor" in header:
         col = header.index("sensor")
-        ids = sorted({r[col] for r in rows if len(r) > col})
+        ids = sorted({r[col].strip() for r in rows if len(r) > col})
         if sensor is None and len(ids) > 1:
             raise CalibrationError(f"{path} holds sensors {', '.join(ids)}: choose one with "
                                    "--sensor ID")
@@ -124,6 +127,8 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
             if not rows:
                 raise CalibrationError(f"{path} has no rows of sensor {sensor}: it holds "
                                        f"{', '.join(ids)}")
+        elif len(ids) == 1 and ids[0].isdigit():
+            sensor_id = int(ids[0])
     present = [c for c in CHANNELS if c in header]
     if not present:
         raise CalibrationError(f"{path} has none of the raw columns {', '.join(CHANNELS)}: "
@@ -131,7 +136,8 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     values = _numeric(path, header, rows, ["t_s", *present])
     t_s = values.pop("t_s")
     _check_time(path, t_s)
-    return RawRecording(path=path, t_s=t_s, columns=values, header=header, rows=rows)
+    return RawRecording(path=path, t_s=t_s, columns=values, header=header, rows=rows,
+                        sensor_id=sensor_id)
 
 
 @dataclass(frozen=True)

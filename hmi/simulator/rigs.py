@@ -107,7 +107,6 @@ def static_fixture(seed: int, sensor_id: int, *, hold_s: float = 5.0, move_s: fl
     k = t_s - (1.0 + hold_s)
     phase = np.mod(k, period)
     static = (k < -0.25) | ((phase > move_s + 0.25) & (phase < period - 0.25))
-    static &= t_s > 0.25
     return RigRecording(t_s, counts, truth, static=static)
 
 

@@ -1,0 +1,257 @@
+"""Calibration fits against the simulator's exact truth, and their refusals."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from hmi.calibration.accelerometer import (
+    EightParameterCalibrator,
+    NineParameterCalibrator,
+    check_poses,
+    ellipsoid_start,
+    find_poses,
+)
+from hmi.calibration.calibration_file import SensorCalibration
+from hmi.calibration.gyro_from_poses import PoseGyroCalibrator
+from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun, RestBiasTracker
+from hmi.calibration.magnetometer import (
+    EllipsoidCalibrator,
+    GimbalReference,
+    GimbalRun,
+    MinMaxCalibrator,
+    align_to_accelerometer,
+)
+from hmi.calibration.recording_csv import EncoderRecording, RawRecording
+from hmi.errors import CalibrationError
+from hmi.io.protocol import CHANNELS
+from hmi.simulator import rigs
+from hmi.simulator.system import wisp_errors
+
+SEED = 7
+
+
+def raw(run, name="rec"):
+    return RawRecording(name, run.t_s, {c: run.counts[:, i].astype(float)
+                                        for i, c in enumerate(CHANNELS)}, [], [])
+
+
+@pytest.fixture(scope="module")
+def fixture_run():
+    return rigs.static_fixture(SEED, 2)
+
+
+@pytest.fixture(scope="module")
+def acc_cal(fixture_run):
+    fit = NineParameterCalibrator().fit(find_poses(raw(fixture_run)).mean_counts)
+    return SensorCalibration(fit.bias_counts_, fit.matrix_, "m/s^2", fit.model, fit.residual_rms_mps2)
+
+
+def pose_errors(fit, run, poses):
+    cal = np.array([fit.transform(run.counts[a:b, :3]).mean(0) for a, b in poses.intervals])
+    true = np.array([run.truth.acc_mps2[a:b].mean(0) for a, b in poses.intervals])
+    tilt = np.degrees(np.arccos(np.clip(np.sum(cal * true, 1) / np.linalg.norm(cal, axis=1)
+                                        / np.linalg.norm(true, axis=1), -1, 1)))
+    return np.linalg.norm(cal - true, axis=1), tilt
+
+
+def test_static_detector_finds_the_18_poses(fixture_run):
+    poses = find_poses(raw(fixture_run))
+    assert len(poses.intervals) == 18
+    for a, b in poses.intervals:
+        assert fixture_run.static[a:b].all()  # never inside a move
+
+
+def test_nine_parameter_fit_meets_the_truth_targets(fixture_run):
+    poses = find_poses(raw(fixture_run))
+    fit = NineParameterCalibrator().fit(poses.mean_counts)
+    vec, tilt = pose_errors(fit, fixture_run, poses)
+    assert vec.max() < 0.003 and tilt.max() < 0.02
+    # M is the inverse of the chip's counts-per-unit matrix, to a few parts in 10^4
+    product = fit.matrix_ @ wisp_errors(SEED, 2).acc.counts_per_unit
+    np.testing.assert_allclose(product, np.eye(3), atol=5e-4)
+
+
+def test_eight_parameter_newton_converges_from_nominal_and_cannot_fit_xy(fixture_run):
+    poses = find_poses(raw(fixture_run))
+    eight = EightParameterCalibrator().fit(poses.mean_counts)
+    nine = NineParameterCalibrator().fit(poses.mean_counts)
+    assert eight.n_iter_ < 20
+    assert eight.matrix_[1, 0] == 0 and np.count_nonzero(eight.matrix_) == 5
+    assert nine.residual_rms_mps2 <= eight.residual_rms_mps2 + 1e-9
+
+
+def test_ellipsoid_start_is_exact_on_noise_free_points(rng):
+    m_true = np.array([[0.012, 0, 0], [0.0002, 0.0119, 0], [0.0001, -0.0003, 0.0121]])
+    b_true = np.array([2040.0, 2060.0, 2030.0])
+    up = rng.normal(size=(30, 3))
+    up = 9.81 * up / np.linalg.norm(up, axis=1, keepdims=True)
+    counts = up @ np.linalg.inv(m_true).T + b_true
+    b, m = ellipsoid_start(counts, 9.81)
+    m = m * np.sign(np.diag(m))[:, None]
+    np.testing.assert_allclose(b, b_true, atol=1e-6)
+    np.testing.assert_allclose(m, m_true, rtol=1e-6, atol=1e-12)
+
+
+def test_too_few_poses_and_bad_coverage_say_what_to_add(fixture_run):
+    poses = find_poses(raw(fixture_run))
+    few = type(poses)(poses.mean_counts[:7], poses.intervals[:7], poses.n_samples[:7])
+    with pytest.raises(CalibrationError, match="found 7 still poses, need at least 12"):
+        check_poses(few, "rec.csv")
+    up = poses.mean_counts[:, 2] > 2048 - 200  # drop every pose with Z pointing down
+    one_sided = type(poses)(poses.mean_counts[up], [], poses.n_samples[up])
+    with pytest.raises(CalibrationError, match=r"cover the sphere badly.*-Z"):
+        check_poses(one_sided, "rec.csv", min_poses=5)
+
+
+def test_clipped_pose_is_refused(fixture_run):
+    rec = raw(fixture_run)
+    a, b = find_poses(rec).intervals[3]
+    rec.columns["acc_y"][a - 20:b + 20] = 4095  # a whole pose out of range
+    with pytest.raises(CalibrationError, match="clipped"):
+        find_poses(rec)
+
+
+def test_unfitted_calibrators_raise():
+    with pytest.raises(CalibrationError, match="not fitted"):
+        NineParameterCalibrator().transform(np.zeros((1, 3)))
+    with pytest.raises(CalibrationError, match="not fitted"):
+        MinMaxCalibrator().transform(np.zeros((1, 3)))
+
+
+@pytest.fixture(scope="module")
+def pendulum_runs():
+    return [rigs.pendulum_run(SEED, 2, k) for k in (0, 2, 4, 6, 9, 14)]
+
+
+def as_runs(pend):
+    return [PendulumRun(raw(p, f"p{k}"), EncoderRecording(f"e{k}", p.encoder_t_s, p.encoder_angle_deg))
+            for k, p in enumerate(pend)]
+
+
+def test_pendulum_fit_recovers_matrix_axes_and_clocks(acc_cal, pendulum_runs):
+    fit = PendulumCalibrator(acc_cal).fit(as_runs(pendulum_runs))
+    err = fit.matrix_ @ wisp_errors(SEED, 2).gyro.counts_per_unit - np.eye(3)
+    assert np.abs(err).max() < 0.002  # scale and misalignment within 0.2 %
+    assert fit.reference_error_dps_.mean() < 0.5
+    for p, r in zip(pendulum_runs, fit.runs_):
+        assert np.degrees(np.arccos(min(1.0, r.axis @ p.axis_sensor))) < 0.1
+        moving = np.linalg.norm(p.truth.gyro_dps, axis=1) > 5
+        cal = (p.counts[:, 3:6] - r.bias_counts) @ fit.matrix_.T
+        assert np.sqrt(np.mean((cal[moving] - p.truth.gyro_dps[moving]) ** 2)) < 0.3  # per axis
+
+
+def test_pendulum_run_without_rest_or_overlap_is_refused(acc_cal, pendulum_runs):
+    p = pendulum_runs[0]
+    late = RawRecording("late.csv", p.t_s[130:], {c: p.counts[130:, i].astype(float)
+                                                  for i, c in enumerate(CHANNELS)}, [], [])
+    enc = EncoderRecording("e.csv", p.encoder_t_s, p.encoder_angle_deg)
+    with pytest.raises(CalibrationError, match="does not start with 1 s of rest"):
+        PendulumCalibrator(acc_cal).fit([PendulumRun(late, enc)])
+    far = EncoderRecording("far.csv", p.encoder_t_s + 1000.0, p.encoder_angle_deg)
+    far_cut = EncoderRecording("far.csv", far.t_s[:400], far.angle_deg[:400])
+    with pytest.raises(CalibrationError, match="does not overlap"):
+        PendulumCalibrator(acc_cal).fit([PendulumRun(raw(p), far_cut)])
+
+
+def test_gyroscope_without_a_pendulum(acc_cal, fixture_run):
+    fit = PoseGyroCalibrator(acc_cal).fit(raw(fixture_run))
+    err = fit.matrix_ @ wisp_errors(SEED, 2).gyro.counts_per_unit - np.eye(3)
+    assert fit.n_moves_ == 17 and np.abs(err).max() < 0.003
+
+
+def test_rest_bias_tracker_follows_a_wandering_bias_only_at_rest(rng):
+    t = np.arange(0, 120, 0.025)
+    drift = np.linspace(0, 6, len(t))[:, None]
+    counts = 2048 + drift + rng.normal(0, 0.3, (len(t), 3))
+    moving = (t > 60) & (t < 70)
+    counts[moving] += 300 * np.sin(2 * np.pi * t[moving])[:, None]
+    tracker = RestBiasTracker(np.full(3, 2048.0), 2.73)
+    bias = np.vstack([tracker.update(t[i:i + 37], counts[i:i + 37]) for i in range(0, len(t), 37)])
+    # it lags a steady drift by drift rate x time constant (0.05 counts/s x 10 s)
+    assert np.abs(bias[-1] - (2048 + 6 - 0.5)).max() < 0.1
+    held = bias[moving]
+    assert np.ptp(held, axis=0).max() < 0.05  # frozen while moving
+
+
+@pytest.fixture(scope="module")
+def mag_runs():
+    hand = rigs.hand_rotation(SEED, 2)
+    guided = rigs.hand_rotation(SEED, 2, feedback=True)
+    gimbal = []
+    for mounting in ("z-up", "x-up", "y-up"):
+        g = rigs.motorised_gimbal(SEED, 2, mounting)
+        gimbal.append(GimbalRun(g.t_s, g.counts[:, 6:9].astype(float), g.encoder_t_s,
+                                g.encoder_angle_deg, mounting))
+    return hand, guided, gimbal
+
+
+def direction_deg(m, truth_ut):
+    m = m / np.linalg.norm(m, axis=1, keepdims=True)
+    t = truth_ut / np.linalg.norm(truth_ut, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.sum(m * t, 1), -1, 1)))
+
+
+def test_magnetometer_min_max_ellipsoid_alignment_and_reference(mag_runs, fixture_run, acc_cal):
+    hand, guided, gimbal = mag_runs
+    minmax = MinMaxCalibrator().fit(hand.counts[:, 6:9])
+    ellipsoid = EllipsoidCalibrator().fit(guided.counts[:, 6:9])
+    assert not ellipsoid.fell_back_
+    poses = find_poses(raw(fixture_run))
+    up = np.array([acc_cal.apply(fixture_run.counts[a:b, :3]).mean(0) for a, b in poses.intervals])
+    mu = np.array([ellipsoid.transform(fixture_run.counts[a:b, 6:9]).mean(0) for a, b in poses.intervals])
+    rotation, cos_dip = align_to_accelerometer(mu, up)
+    assert np.degrees(np.arcsin(-cos_dip)) == pytest.approx(71.0, abs=0.2)
+    x = hand.counts[:, 6:9]
+    aligned = direction_deg(ellipsoid.transform(x) @ rotation.T, hand.truth.mag_ut).mean()
+    assert aligned < 1.0
+    assert aligned < direction_deg(minmax.transform(x), hand.truth.mag_ut).mean()
+    reference = GimbalReference().fit(gimbal)
+    assert reference.dip_deg_ == pytest.approx(71.0, abs=0.2)
+    assert direction_deg(reference.transform(x), hand.truth.mag_ut).mean() < 1.0
+    # the paper's Table 1 metric, run-time against precision, beaten
+    diff = np.linalg.norm(ellipsoid.transform(x) @ rotation.T - reference.transform(x), axis=1)
+    assert diff.mean() < 0.0097
+    assert set(minmax.coverage_) == {"+X", "-X", "+Y", "-Y", "+Z", "-Z"}
+
+
+def test_ellipsoid_falls_back_when_coverage_is_poor(mag_runs):
+    x = mag_runs[0].counts[:, 6:9].astype(float)
+    half = x[x[:, 2] > np.median(x[:, 2])]  # readings from one half of the sphere only
+    fit = EllipsoidCalibrator().fit(half)
+    assert fit.fell_back_ and "fallback" in fit.model
+    assert fit.sphere_coverage_ < 0.8
+    np.testing.assert_array_equal(fit.matrix_, MinMaxCalibrator().fit(half).matrix_)
+
+
+def test_min_max_refuses_an_axis_that_barely_moved():
+    run = rigs.motorised_gimbal(SEED, 2, "z-up", turns=1.0)  # Z stays vertical throughout
+    with pytest.raises(CalibrationError, match="Z axis barely changed"):
+        MinMaxCalibrator().fit(run.counts[:, 6:9])
+
+
+def test_gimbal_reference_needs_three_mountings(mag_runs):
+    with pytest.raises(CalibrationError, match="three mountings"):
+        GimbalReference().fit(mag_runs[2][:2])
+
+
+def test_magnetometer_that_never_turned_is_refused():
+    counts = np.full((400, 3), 2000.0)
+    with pytest.raises(CalibrationError, match="never changed"):
+        MinMaxCalibrator().fit(counts)
+
+
+def test_alignment_recovers_a_known_rotation(rng):
+    up = rng.normal(size=(12, 3))
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    dip = np.radians(65)
+    # field directions at the dip angle from 'down', each about its own up
+    field = []
+    for u in up:
+        p = np.cross(u, rng.normal(size=3))
+        p /= np.linalg.norm(p)
+        field.append(-np.sin(dip) * u + np.cos(dip) * p)
+    turn = Rotation.from_rotvec([0.01, -0.02, 0.015])
+    measured = turn.inv().apply(np.array(field))
+    rotation, cos_dip = align_to_accelerometer(measured, up)
+    np.testing.assert_allclose(rotation, turn.as_matrix(), atol=1e-8)
+    assert cos_dip == pytest.approx(-np.sin(dip))
