@@ -56,8 +56,10 @@ def _stop_on_sigterm(stop: threading.Event):
 
 def stream(source: Source, *, console: Console, title: str, seconds: float | None = None,
            sinks: list[Callable] = (), clock: Callable[[], float] = time.monotonic,
-           stop: threading.Event | None = None, view: bool = True) -> StreamResult:
-    """Open source, poll it until done, show the live view; sinks get (batch, now_s)."""
+           stop: threading.Event | None = None, view: bool = True,
+           render: Callable | None = None) -> StreamResult:
+    """Open source, poll it until done, show the live view; sinks get (batch, now_s).
+    ``render(now_s)``, when given, draws the view instead of the per-sensor table."""
     stop = stop or threading.Event()
     monitor = StreamMonitor()
     source.open()
@@ -81,16 +83,17 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
                     if not live and view:
                         console.print(f"link {link.kind}: {link.detail}")
                 if live and now - last_view >= _VIEW_EVERY_S:
-                    live.update(monitor.table(source.counters, now, title))
+                    live.update(render(now) if render else monitor.table(source.counters, now, title))
                     last_view = now
                 elif view and not live and now - last_view >= _PLAIN_EVERY_S:
-                    console.print(f"{now - t0:6.1f} s  {monitor.summary(source.counters, now)}")
+                    text = render(now) if render else monitor.summary(source.counters, now)
+                    console.print(f"{now - t0:6.1f} s  {text}" if isinstance(text, str) else text)
                     last_view = now
     except KeyboardInterrupt:
         pass
     finally:
         if live:
-            live.update(monitor.table(source.counters, clock(), title))
+            live.update(render(clock()) if render else monitor.table(source.counters, clock(), title))
             live.stop()
         source.close()
     return StreamResult(monitor, source, clock() - t0)
@@ -280,3 +283,41 @@ def run_simulate_port(*, settings: SimulationSettings, seconds: float | None,
         port.close()
         if link:
             port.remove_link()
+
+
+def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: str,
+                           console: Console) -> str:
+    """Read one WISP while the user rotates it, showing per axis how close it has come to
+    magnetic north; then save what was read as a recording for ``hmi calibrate mag``."""
+    from hmi.calibration.magnetometer import MinMaxCalibrator
+    from hmi.calibration.recording_csv import write_recording_csv
+    from hmi.io.recording import join_blocks
+
+    blocks = []
+    source = source_for_url(url)
+
+    def collect(batch, _now):
+        blocks.extend(b for b in batch.blocks if b.sensor_id == sensor)
+
+    def render(_now):
+        n = sum(len(b) for b in blocks)
+        if n < 40:
+            return f"waiting for sensor {sensor}: {n} samples"
+        counts = np.concatenate([b.mag_counts for b in blocks]).astype(float)
+        try:
+            coverage = MinMaxCalibrator().fit(counts).coverage_
+        except HmiError as exc:
+            return f"{n} samples; {exc}"
+        parts = [f"{k} {v:4.1f} deg {'ok' if v < 3 else 'point it north'}" for k, v in coverage.items()]
+        return f"{n} samples; closest to north: " + " | ".join(parts)
+
+    console.print(f"rotate WISP {sensor}: point each axis north and south (the field dips "
+                  "steeply), then tumble it; Ctrl-C when every axis says ok")
+    stream(source, console=console, title="magnetometer coverage", seconds=seconds,
+           sinks=[collect], render=render)
+    if not blocks:
+        raise SourceError(f"no samples of sensor {sensor} arrived from {url}: check the "
+                          "sensor id (hmi demo shows the ids) and that it is switched on")
+    joined = join_blocks(blocks, sensor)
+    write_recording_csv(csv_out, joined.t_s, joined.counts)
+    return csv_out

@@ -167,7 +167,7 @@ def _dispatch(args, console: Console) -> int:
     elif args.job in ("calibrate", "rig"):
         from hmi.cli_calibrate import dispatch
 
-        for line in dispatch(args):
+        for line in dispatch(args, console):
             console.print(line, highlight=False, markup=False)
     elif args.job == "paths":
         from hmi.paths import KINDS, user_paths

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
+from hmi.errors import CalibrationError
 
 CALIBRATE_HELP = """\
 Calibrate one WISP, step by step, into one JSON file (docs/calibration.md):
@@ -58,7 +60,13 @@ def add_parsers(sub) -> None:
                          description="Rotate the sensor until each axis has pointed to "
                          "magnetic north and south, then tumble it a while. Fits an ellipsoid "
                          "when the readings cover enough directions, else min/max.")
-    p.add_argument("recording", metavar="REC.csv")
+    p.add_argument("recording", metavar="REC.csv", nargs="?", default=None,
+                   help="a recording of the rotation (or use --source to do it live)")
+    p.add_argument("--source", metavar="URL", default=None,
+                   help="live: read this base station (or sim:, replay:FILE) while the sensor "
+                   "is rotated, with per-axis coverage shown; needs --sensor")
+    p.add_argument("--seconds", type=float, default=90.0,
+                   help="live: stop after this long (default 90; Ctrl-C stops earlier)")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
     p.add_argument("--method", choices=("ellipsoid", "minmax"), default="ellipsoid")
     p.add_argument("--align", metavar="POSES.csv", default=None,
@@ -104,7 +112,7 @@ def add_parsers(sub) -> None:
     rig.add_argument("--out", required=True, metavar="PREFIX")
 
 
-def dispatch(args) -> list[str]:
+def dispatch(args, console=None) -> list[str]:
     if args.job == "rig":
         from hmi.simulator.rig_files import write_rig
 
@@ -121,7 +129,19 @@ def dispatch(args) -> list[str]:
         return jobs.calibrate_gyro(args.cal, [tuple(r) for r in args.run], args.out,
                                    sensor=args.sensor, force=args.force, poses_path=args.poses)
     if args.step == "mag":
-        return jobs.calibrate_mag(args.recording, args.cal, args.out, sensor=args.sensor,
+        recording = args.recording
+        if args.source:
+            if args.sensor is None:
+                raise CalibrationError("live calibration needs --sensor ID (hmi demo shows the ids)")
+            from hmi import app
+
+            recording = app.run_calibrate_mag_live(
+                url=args.source, sensor=args.sensor, seconds=args.seconds,
+                csv_out=os.path.splitext(args.out)[0] + ".mag-rotation.csv", console=console)
+        elif recording is None:
+            raise CalibrationError("give a recording of the rotation (REC.csv), or --source URL "
+                                   "--sensor ID to record it live")
+        return jobs.calibrate_mag(recording, args.cal, args.out, sensor=args.sensor,
                                   method=args.method, align_path=args.align, force=args.force)
     if args.step == "apply":
         return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)

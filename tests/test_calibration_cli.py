@@ -266,3 +266,23 @@ def test_outside_pendulum_recordings_calibrate_as_accurately(tmp_path, capsys):
     np.testing.assert_allclose(np.array(stored["matrix"]) @ gyro_a, np.eye(3), atol=2e-3)
     offsets = stored["provenance"]["clock_offsets_s"]
     np.testing.assert_allclose(offsets, 57.321 - 12.0, atol=2e-3)
+
+
+def test_live_magnetometer_calibration_refuses_poor_coverage(tmp_path, capsys):
+    """Live mode records through the real source path; ordinary head motion is not a
+    calibration rotation, so the fit is refused and no calibration is written."""
+    out = tmp_path / "live.json"
+    code, text, err = run(capsys, "calibrate", "mag", "--source", "sim:?wisps=2&seed=1&seconds=4",
+                          "--sensor", "2", "--out", out)
+    assert code == 2 and "came only within" in err and "rotate again" in err
+    assert not out.exists()
+    rec = tmp_path / "live.mag-rotation.csv"
+    assert rec.exists() and len(rec.read_text().splitlines()) == 1 + 4 * 40
+    assert "closest to north" in text
+
+
+def test_magnetometer_from_the_hand_rig_without_feedback(rig_files, tmp_path, capsys):
+    assert main(["rig", "hand", "--sensor", "4", "--seed", "3", "--out", str(tmp_path / "h")]) == 0
+    code, out, _ = run(capsys, "calibrate", "mag", tmp_path / "h.csv", "--method", "minmax",
+                       "--out", tmp_path / "m.json")
+    assert code == 0 and "min/max (paper)" in out

@@ -28,6 +28,8 @@ from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError
 from hmi.io.atomic_file import atomic_write
 
+MAX_MISS_DEG = 25.0
+
 
 def _start_file(out: str, base: str | None) -> cf.WispCalibration:
     """What the new file builds on: --cal when given, else the existing --out, else empty.
@@ -95,6 +97,12 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
     rec = read_recording(rec_path, sensor)
     counts = rec.group("mag")
     fit = MinMaxCalibrator().fit(counts) if method == "minmax" else EllipsoidCalibrator().fit(counts)
+    worst = max(fit.coverage_, key=fit.coverage_.get)
+    if fit.coverage_[worst] > MAX_MISS_DEG:
+        raise CalibrationError(
+            f"{rec_path}: {worst} came only within {fit.coverage_[worst]:.0f} degrees of magnetic "
+            f"north (at most {MAX_MISS_DEG:.0f} allowed): rotate again, pointing every axis "
+            "north and south along the field, which dips steeply")
     matrix, lines = fit.matrix_, []
     alignment = None
     acc = cal.get("accelerometer")
