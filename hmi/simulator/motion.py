@@ -96,8 +96,10 @@ class Sequence(MotionScript):
     Segments are ``(duration_s, step)`` where ``step(tau_s) -> Rotation`` is a relative
     rotation in the sensor frame (identity at ``tau_s = 0``)."""
 
-    def __init__(self, start: Rotation, segments: list[tuple[float, object]]):
+    def __init__(self, start: Rotation, segments: list[tuple[float, object]],
+                 lever_arm_m=(0.0, 0.0, 0.0)):
         self._start = start
+        self._lever = np.asarray(lever_arm_m, dtype=float)
         self._durations = np.array([d for d, _ in segments], dtype=float)
         self._steps = [s for _, s in segments]
         self._t0 = np.concatenate(([0.0], np.cumsum(self._durations)))
@@ -116,6 +118,11 @@ class Sequence(MotionScript):
             tau = np.clip(t_s[sel] - self._t0[i], 0.0, self._durations[i])
             quats[sel] = (self._begin[i] * self._steps[i](tau)).as_quat()
         return Rotation.from_quat(quats)
+
+    def position_m(self, t_s):
+        if not self._lever.any():
+            return np.zeros((len(t_s), 3))
+        return self.rotation(t_s).apply(self._lever)
 
 
 def hold():
@@ -176,3 +183,56 @@ class BodySegment(MotionScript):
 
     def position_m(self, t_s):
         return self.rotation(t_s).apply(self._lever)
+
+
+def activity_session(rng: np.random.Generator, duration_s: float, *,
+                     neutral: Rotation = Rotation.identity(), reach_deg=(40.0, 25.0, 15.0),
+                     move_s=(0.8, 3.0), hold_s=(0.5, 5.0), lever_arm_m=(0.0, 0.0, 0.12)
+                     ) -> Sequence:
+    """A body segment in use: moves to random poses within reach of neutral (turn, nod,
+    tilt up to reach_deg), minimum-jerk, each followed by a hold; the way a person looks
+    around, gestures and pauses, rather than moving without end."""
+    segments, current, t = [], neutral, 0.0
+    while t < duration_s:
+        angles = np.radians(rng.uniform(-1, 1, 3) * np.asarray(reach_deg))
+        target = neutral * Rotation.from_euler("ZYX", angles)
+        step = (current.inv() * target).as_rotvec()
+        angle = np.linalg.norm(step)
+        d_move = rng.uniform(*move_s)
+        if angle > 1e-6:
+            segments.append((d_move, turn(step / angle, np.degrees(angle), d_move)))
+        d_hold = rng.uniform(*hold_s)
+        segments.append((d_hold, hold()))
+        current, t = target, t + d_move + d_hold
+    return Sequence(neutral, segments, lever_arm_m=lever_arm_m)
+
+
+class MagneticDisturbance(MotionScript):
+    """A script moved through places where the field is bent: near a steel desk, a
+    wheelchair's frame, a radiator. Each episode ``(start_s, duration_s, vector_ut)`` adds a
+    fixed earth-frame vector to the field, ramped in and out over a second."""
+
+    def __init__(self, script: MotionScript, episodes: list[tuple[float, float, tuple]]):
+        self.script = script
+        self.episodes = [(float(a), float(d), np.asarray(v, dtype=float)) for a, d, v in episodes]
+
+    def rotation(self, t_s):
+        return self.script.rotation(t_s)
+
+    def position_m(self, t_s):
+        return self.script.position_m(t_s)
+
+    def field_nwu_ut(self, t_s: np.ndarray) -> np.ndarray:
+        t = np.asarray(t_s, dtype=float)
+        field = np.tile(FIELD_NWU_UT, (len(t), 1))
+        for start, duration, vector in self.episodes:
+            ramp = np.clip(np.minimum(t - start, start + duration - t), 0, 1.0)
+            field += ramp[:, None] * vector
+        return field
+
+    def truth(self, t_s, field_nwu_ut=None):
+        t_s = np.asarray(t_s, dtype=float)
+        base = MotionScript.truth(self, t_s)
+        field = self.field_nwu_ut(t_s)
+        inv = Rotation.from_quat(base.q_wxyz[:, [1, 2, 3, 0]]).inv()
+        return MotionTruth(base.t_s, base.q_wxyz, base.gyro_dps, base.acc_mps2, inv.apply(field))

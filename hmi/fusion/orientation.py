@@ -1,0 +1,150 @@
+"""Orientation per sensor from calibrated gyroscope, accelerometer and magnetometer.
+
+The filter is VQF (Laidig & Seel 2023, the `vqf` package), chosen over Madgwick/Mahony-style
+filters and x-io's imufusion by measurement on this project's simulated WISPs
+(benchmarks/bench_fusion.py, docs/fusion.md). Settings are explicit: the 40 Hz rate,
+rest and motion gyroscope-bias estimation, magnetic disturbance rejection, time constants.
+
+Frames: the earth frame is **NWU** — North (X), West (Y), Up (Z); quaternions are scalar
+first, sensor frame to earth frame. VQF itself works in ENU (East, North, Up); the
+conversion happens once, here. Without the magnetometer, heading is relative to the
+sensor's heading at the start and drifts slowly (VQF's rest bias estimation keeps the
+drift small).
+
+Bad input is flagged, never passed on as silent garbage: rows with NaN are dropped (the
+filter state is kept), a stalled sensor (no noise at all for a second) and a saturated
+gyroscope are flagged per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from vqf import VQF
+
+from hmi.calibration.apply import CalibratedBlock
+from hmi.io import parts
+
+# ENU -> NWU: north is ENU's +Y, west is ENU's -X
+ENU_TO_NWU = Rotation.from_matrix([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+FLAG_NAN_DROPPED = 1
+FLAG_STALLED = 2
+FLAG_GYRO_SATURATED = 4
+FLAG_MAG_DISTURBED = 8
+FLAG_REST = 16
+
+
+@dataclass(frozen=True)
+class FusionSettings:
+    """VQF's settings as wisp-hmi uses them; the defaults are documented in docs/fusion.md."""
+
+    sample_rate_hz: float = 40.0
+    use_magnetometer: bool = True
+    tau_acc_s: float = 1.5
+    """Accelerometer correction time constant (larger: trusts the gyroscope longer)."""
+    tau_mag_s: float = 5.0
+    rest_bias_estimation: bool = True
+    motion_bias_estimation: bool = True
+    mag_disturbance_rejection: bool = True
+    saturation_dps: float = 0.97 * parts.GYRO_RANGE_DPS
+    stall_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class OrientationBlock:
+    """One sensor's orientation, samples as in the CalibratedBlock they came from (rows
+    with NaN removed)."""
+
+    sensor_id: int
+    t_s: np.ndarray
+    """(n,) float64 sensor clock, seconds."""
+    host_t_s: np.ndarray
+    q_wxyz: np.ndarray
+    """(n, 4) float64 unit quaternion, sensor to earth (NWU), scalar first."""
+    gyro_dps: np.ndarray
+    """(n, 3) float64 angular rate in the sensor frame with the filter's bias removed, deg/s."""
+    flags: np.ndarray
+    """(n,) uint8 FLAG_* bits."""
+
+    @property
+    def rotation(self) -> Rotation:
+        return Rotation.from_quat(self.q_wxyz[:, [1, 2, 3, 0]])
+
+
+def to_wxyz(rotation: Rotation) -> np.ndarray:
+    q = rotation.as_quat()
+    return np.column_stack([q[:, 3], q[:, :3]])
+
+
+class OrientationEstimator:
+    """One sensor's filter; feed it blocks in time order."""
+
+    def __init__(self, settings: FusionSettings = FusionSettings()):
+        self.settings = settings
+        s = settings
+        self._vqf = VQF(1.0 / s.sample_rate_hz, tauAcc=s.tau_acc_s, tauMag=s.tau_mag_s,
+                        restBiasEstEnabled=s.rest_bias_estimation,
+                        motionBiasEstEnabled=s.motion_bias_estimation,
+                        magDistRejectionEnabled=s.mag_disturbance_rejection)
+        self._same_since = 0
+        self._last_raw: np.ndarray | None = None
+
+    def update(self, block: CalibratedBlock) -> OrientationBlock:
+        s = self.settings
+        use_mag = s.use_magnetometer and block.mag_norm is not None
+        columns = [block.gyro_dps, block.acc_mps2] + ([block.mag_norm] if use_mag else [])
+        finite = np.all(np.isfinite(np.hstack(columns)), axis=1)
+        keep = np.flatnonzero(finite)
+        gyro = np.ascontiguousarray(np.radians(block.gyro_dps[keep]))
+        acc = np.ascontiguousarray(block.acc_mps2[keep])
+        flags = np.zeros(len(keep), dtype=np.uint8)
+        if len(keep) < len(finite):
+            flags[:] |= FLAG_NAN_DROPPED  # the block lost samples
+        if len(keep) == 0:
+            return self._empty(block)
+        if use_mag:
+            out = self._vqf.updateBatch(gyro, acc, np.ascontiguousarray(block.mag_norm[keep]))
+            q = out["quat9D"]
+            flags[out["magDistDetected"].astype(bool)] |= FLAG_MAG_DISTURBED
+        else:
+            out = self._vqf.updateBatch(gyro, acc)
+            q = out["quat6D"]
+        flags[out["restDetected"].astype(bool)] |= FLAG_REST
+        flags[np.any(np.abs(block.gyro_dps[keep]) > s.saturation_dps, axis=1)] |= FLAG_GYRO_SATURATED
+        flags[self._stalled(np.hstack([block.acc_mps2[keep], block.gyro_dps[keep]]))] |= FLAG_STALLED
+        rotation = ENU_TO_NWU * Rotation.from_quat(q[:, [1, 2, 3, 0]])
+        return OrientationBlock(
+            sensor_id=block.sensor_id, t_s=block.t_s[keep], host_t_s=block.host_t_s[keep],
+            q_wxyz=to_wxyz(rotation), gyro_dps=np.degrees(gyro - out["bias"]), flags=flags)
+
+    def _stalled(self, values: np.ndarray) -> np.ndarray:
+        """A real sensor always shows noise; identical readings for stall_s mean it froze."""
+        limit = int(self.settings.stall_s * self.settings.sample_rate_hz)
+        out = np.zeros(len(values), dtype=bool)
+        for i, row in enumerate(values):
+            same = self._last_raw is not None and np.array_equal(row, self._last_raw)
+            self._same_since = self._same_since + 1 if same else 0
+            self._last_raw = row
+            out[i] = self._same_since >= limit
+        return out
+
+    def _empty(self, block: CalibratedBlock) -> OrientationBlock:
+        return OrientationBlock(block.sensor_id, np.empty(0), np.empty(0), np.empty((0, 4)),
+                                np.empty((0, 3)), np.empty(0, dtype=np.uint8))
+
+
+class FusionStage:
+    """The live fusion stage: one estimator per sensor, created on first sight."""
+
+    def __init__(self, settings: FusionSettings = FusionSettings()):
+        self.settings = settings
+        self._filters: dict[int, OrientationEstimator] = {}
+
+    def process(self, block: CalibratedBlock) -> OrientationBlock:
+        est = self._filters.get(block.sensor_id)
+        if est is None:
+            est = self._filters[block.sensor_id] = OrientationEstimator(self.settings)
+        return est.update(block)
