@@ -321,3 +321,109 @@ def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: st
     joined = join_blocks(blocks, sensor)
     write_recording_csv(csv_out, joined.t_s, joined.counts)
     return csv_out
+
+
+def calibrate_simulated_wisp(seed: int, sensor: int):
+    """Calibrate a simulated WISP the way a clinic would, on the simulated rigs (fixture,
+    six pendulum runs, guided hand rotation aligned to the accelerometer)."""
+    from hmi.calibration.accelerometer import NineParameterCalibrator, find_poses
+    from hmi.calibration.calibration_file import SensorCalibration, WispCalibration
+    from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
+    from hmi.calibration.magnetometer import EllipsoidCalibrator, align_to_accelerometer
+    from hmi.calibration.recording_csv import EncoderRecording, RawRecording
+    from hmi.io.protocol import CHANNELS
+    from hmi.simulator import rigs
+
+    def raw(run):
+        return RawRecording("rig", run.t_s, {c: run.counts[:, i].astype(float)
+                                             for i, c in enumerate(CHANNELS)}, [], [])
+
+    fixture = rigs.static_fixture(seed, sensor)
+    poses = find_poses(raw(fixture))
+    a = NineParameterCalibrator().fit(poses.mean_counts)
+    acc = SensorCalibration(a.bias_counts_, a.matrix_, "m/s^2", a.model, a.residual_rms_mps2)
+    runs = [rigs.pendulum_run(seed, sensor, k) for k in (0, 3, 6, 9, 12, 15)]
+    gyro = PendulumCalibrator(acc).fit(
+        [PendulumRun(raw(p), EncoderRecording("enc", p.encoder_t_s, p.encoder_angle_deg))
+         for p in runs]).calibration(["simulated pendulum"])
+    hand = rigs.hand_rotation(seed, sensor, feedback=True)
+    el = EllipsoidCalibrator().fit(hand.counts[:, 6:9])
+    up = np.array([acc.apply(fixture.counts[x:y, :3]).mean(0) for x, y in poses.intervals])
+    mu = np.array([el.transform(fixture.counts[x:y, 6:9]).mean(0) for x, y in poses.intervals])
+    rotation, _ = align_to_accelerometer(mu, up)
+    mag = SensorCalibration(el.bias_counts_, rotation @ el.matrix_, "normalised", el.model,
+                            el.residual_rms)
+    return WispCalibration(sensor, {"accelerometer": acc, "gyroscope": gyro, "magnetometer": mag})
+
+
+def simulated_rom_source(*, seed: int, sensor: int, site, phases, reach_deg, realtime: bool):
+    """A simulated user who follows the ROM session's prompts, the WISP strapped on at a
+    random angle (so the guided alignment has something to find)."""
+    from scipy.spatial.transform import Rotation
+
+    from hmi.io.sources.scheme_sim import SimulatedSource
+    from hmi.simulator.motion import ScriptedSegment
+
+    rng = np.random.default_rng([seed, sensor, 77])
+    mounting = Rotation.from_rotvec(rng.normal(0, 0.5, 3)).as_matrix()
+    script = [(p.duration_s, p.axis if p.axis is not None else (1 if p.name == "align" else None),
+               reach_deg[p.axis] if p.axis is not None else 20.0,
+               3 if p.axis is not None else 0.5) for p in phases]
+    motion = ScriptedSegment(Rotation.from_euler("Z", rng.uniform(0, 360), degrees=True),
+                             mounting, script)
+    system = WispSystem(SimulationSettings(n_wisps=1, seed=seed, first_sensor_id=sensor),
+                        motions={sensor: motion})
+    total = sum(p.duration_s for p in phases)
+    return SimulatedSource(system, seconds=total, realtime=realtime), motion
+
+
+def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: str,
+            console: Console) -> list[str]:
+    """The guided ROM session: prompts by phase, then alignment, neutral, ranges; stored
+    with the user's data."""
+    from hmi.calibration.apply import StreamCalibrator
+    from hmi.fusion.body import AnatomicalAngles, BodySite, align_from_guided_step
+    from hmi.fusion.orientation import FusionStage
+    from hmi.fusion.rom import axis_range, phase_at, phase_slices, protocol, save_rom
+
+    site = BodySite.named(site_name)
+    phases = protocol(site.angle_names)
+    calibrate, fuse = StreamCalibrator({sensor: calibration}), FusionStage()
+    got = []
+    start = {}
+
+    def collect(batch, now):
+        for block in batch.blocks:
+            if block.sensor_id != sensor:
+                continue
+            cal = calibrate.process(block)
+            got.append((cal, fuse.process(cal)))
+            start.setdefault("t", now)
+
+    def render(now):
+        if "t" not in start:
+            return f"waiting for WISP {sensor}"
+        phase, left = phase_at(phases, now - start["t"])
+        return f"[{phase.name}] {phase.prompt} ({left:4.1f} s)"
+
+    stream(source, console=console, title="range of motion", sinks=[collect], render=render,
+           seconds=sum(p.duration_s for p in phases) + 5.0)
+    if not got:
+        raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
+    t_s = np.concatenate([o.t_s for _, o in got])
+    q = np.concatenate([o.q_wxyz for _, o in got])
+    gyro = np.concatenate([o.gyro_dps for _, o in got])
+    acc = np.concatenate([c.acc_mps2 for c, _ in got])
+    parts = phase_slices(phases, t_s)
+    alignment = align_from_guided_step(site, acc[parts["neutral"]], gyro[parts["align"]], "Y")
+    angles = AnatomicalAngles(alignment)
+    angles.capture_neutral(q[parts["neutral"]])
+    deg = angles.angles_deg(q)
+    rate = 1.0 / np.median(np.diff(t_s))
+    ranges = [axis_range(name, deg[parts[f"range {name}"], i], rate)
+              for i, name in enumerate(site.angle_names)]
+    folder = str(user_paths(user).ensure("rom"))
+    path, png = save_rom(folder, site.label, ranges, alignment.to_dict(), t_s, deg, site.angle_names)
+    lines = [f"{r.name:>10s}: {r.min_deg:+6.1f} to {r.max_deg:+6.1f} deg; comfortable "
+             f"{r.comfortable_min_deg:+6.1f} to {r.comfortable_max_deg:+6.1f}" for r in ranges]
+    return [*lines, f"saved {path} and {png}"]

@@ -108,9 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
 
-    from hmi.cli_calibrate import add_parsers
+    from hmi import cli_calibrate, cli_fusion
 
-    add_parsers(sub)
+    cli_calibrate.add_parsers(sub)
+    cli_fusion.add_parsers(sub)
 
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
@@ -166,6 +167,11 @@ def _dispatch(args, console: Console) -> int:
             console.print(f"{port.device}\t{port.description}", highlight=False)
     elif args.job in ("calibrate", "rig"):
         from hmi.cli_calibrate import dispatch
+
+        for line in dispatch(args, console):
+            console.print(line, highlight=False, markup=False)
+    elif args.job in ("fuse", "rom"):
+        from hmi.cli_fusion import dispatch
 
         for line in dispatch(args, console):
             console.print(line, highlight=False, markup=False)

@@ -167,8 +167,8 @@ def test_rest_bias_tracker_follows_a_wandering_bias_only_at_rest(rng):
     counts[moving] += 300 * np.sin(2 * np.pi * t[moving])[:, None]
     tracker = RestBiasTracker(np.full(3, 2048.0), 2.73)
     bias = np.vstack([tracker.update(t[i:i + 37], counts[i:i + 37]) for i in range(0, len(t), 37)])
-    # it lags a steady drift by drift rate x time constant (0.05 counts/s x 10 s)
-    assert np.abs(bias[-1] - (2048 + 6 - 0.5)).max() < 0.1
+    # it lags a steady drift by drift rate x time constant (0.05 counts/s x 2 s)
+    assert np.abs(bias[-1] - (2048 + 6 - 0.1)).max() < 0.1
     held = bias[moving]
     assert np.ptp(held, axis=0).max() < 0.05  # frozen while moving
 

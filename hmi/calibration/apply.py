@@ -55,7 +55,9 @@ def calibrate_recording(cal: WispCalibration, rec: RawRecording,
                          "used (it may have wandered; start recordings with 3 s of rest)")
         if track_gyro_bias:
             tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS)
-            biases = tracker.update(rec.t_s, counts)
+            acc = cal.get("accelerometer")
+            biases = tracker.update(rec.t_s, counts, acc.apply(rec.group("acc"))
+                                    if acc is not None and rec.has("acc") else None)
             out[section] = np.einsum("ij,nj->ni", sc.matrix, counts - biases)
         else:
             out[section] = sc.apply(counts, bias)
@@ -103,11 +105,12 @@ class StreamCalibrator:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
                 gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS)
         counts = block.counts.astype(float)
-        bias = tracker.update(block.t_s, counts[:, 3:6])
+        acc = acc_cal.apply(counts[:, 0:3])
+        bias = tracker.update(block.t_s, counts[:, 3:6], acc)
         mag_cal = cal.get("magnetometer")
         return CalibratedBlock(
             sensor_id=block.sensor_id, t_s=block.t_s, host_t_s=block.host_t_s,
-            acc_mps2=acc_cal.apply(counts[:, 0:3]),
+            acc_mps2=acc,
             gyro_dps=np.einsum("ij,nj->ni", gyro_cal.matrix, counts[:, 3:6] - bias),
             mag_norm=mag_cal.apply(counts[:, 6:9]) if mag_cal else None,
         )

@@ -208,9 +208,11 @@ class PendulumCalibrator:
 @dataclass(frozen=True)
 class BiasTrackerSettings:
     window_s: float = 1.0
-    still_dps: float = 1.5
-    """Still when every axis' window deviation is below this (deg/s, after calibration)."""
-    time_constant_s: float = 10.0
+    still_dps: float = 1.0
+    """Still when every gyroscope axis' window deviation is below this (deg/s) ..."""
+    still_acc_mps2: float = 0.05
+    """... and every accelerometer axis' below this (a slow turn moves gravity)."""
+    time_constant_s: float = 2.0
 
 
 class RestBiasTracker:
@@ -226,35 +228,45 @@ class RestBiasTracker:
         self._history_t = np.empty(0)
         self._history = np.empty((0, 3))
 
-    def update(self, t_s: np.ndarray, gyro_counts: np.ndarray) -> np.ndarray:
-        """Feed samples (in time order); returns (n, 3) the bias in force at each sample."""
+    def update(self, t_s: np.ndarray, gyro_counts: np.ndarray,
+               acc_mps2: np.ndarray | None = None) -> np.ndarray:
+        """Feed samples (in time order); returns (n, 3) the bias in force at each sample.
+        With ``acc_mps2`` the accelerometer must be still too."""
         t_s = np.asarray(t_s, dtype=float)
         g = np.asarray(gyro_counts, dtype=float)
+        if acc_mps2 is not None:
+            g = np.hstack([g, np.asarray(acc_mps2, dtype=float)])
         n = len(t_s)
         if n == 0:
             return np.empty((0, 3))
         rate = 1.0 / np.median(np.diff(t_s)) if n > 1 else 40.0
         window = max(3, int(round(self.settings.window_s * rate)))
+        if self._history.shape[1] != g.shape[1]:
+            self._history = np.empty((0, g.shape[1]))
+            self._history_t = np.empty(0)
         all_t = np.concatenate([self._history_t, t_s])
         all_g = np.vstack([self._history, g])
         h = len(self._history_t)
         # trailing-window mean and deviation at every new sample, by cumulative sums
-        c1 = np.vstack([np.zeros((1, 3)), np.cumsum(all_g, axis=0)])
-        c2 = np.vstack([np.zeros((1, 3)), np.cumsum(all_g**2, axis=0)])
+        k = all_g.shape[1]
+        c1 = np.vstack([np.zeros((1, k)), np.cumsum(all_g, axis=0)])
+        c2 = np.vstack([np.zeros((1, k)), np.cumsum(all_g**2, axis=0)])
         end = np.arange(h + 1, h + n + 1)
         start = np.maximum(end - window, 0)
         count = (end - start)[:, None]
         mean = (c1[end] - c1[start]) / count
         sd = np.sqrt(np.maximum((c2[end] - c2[start]) / count - mean**2, 0.0))
         full = (end - start) == window
-        still = full & np.all(sd / self._counts_per_dps < self.settings.still_dps, axis=1)
+        still = full & np.all(sd[:, :3] / self._counts_per_dps < self.settings.still_dps, axis=1)
+        if k > 3:
+            still &= np.all(sd[:, 3:] < self.settings.still_acc_mps2, axis=1)
         dt = np.diff(all_t)[h - 1:] if h else np.concatenate([[0.0], np.diff(t_s)])
         gain = np.where(still, np.minimum(1.0, dt / self.settings.time_constant_s), 0.0)
         out = np.empty((n, 3))
         bias = self.bias_counts
         for i in range(n):
             if gain[i]:
-                bias = bias + gain[i] * (mean[i] - bias)
+                bias = bias + gain[i] * (mean[i, :3] - bias)
             out[i] = bias
         self.bias_counts = bias
         keep = max(window - 1, 0)

@@ -56,7 +56,7 @@ class RawRecording:
         return np.any((x <= 0) | (x >= RAW_MAX), axis=1)
 
 
-def _read_table(path: str) -> tuple[list[str], list[list[str]]]:
+def read_table(path: str) -> tuple[list[str], list[list[str]]]:
     try:
         with open(path, newline="") as f:
             reader = csv.reader(f)
@@ -72,7 +72,8 @@ def _read_table(path: str) -> tuple[list[str], list[list[str]]]:
     return [h.strip() for h in header], rows
 
 
-def _numeric(path, header, rows, names):
+def numeric_columns(path, header, rows, names):
+    """The named columns as float arrays; a clear error for non-numbers and NaN."""
     index = {h: i for i, h in enumerate(header)}
     out = {}
     for name in names:
@@ -99,7 +100,7 @@ def _is_float(row, col):
         return False
 
 
-def _check_time(path: str, t_s: np.ndarray) -> None:
+def check_time(path: str, t_s: np.ndarray) -> None:
     if len(t_s) < 2:
         raise CalibrationError(f"{path} has {len(t_s)} samples: record for longer")
     steps = np.diff(t_s)
@@ -111,7 +112,7 @@ def _check_time(path: str, t_s: np.ndarray) -> None:
 
 def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     """Read a raw-count recording; ``sensor`` picks one WISP from a multi-sensor file."""
-    header, rows = _read_table(path)
+    header, rows = read_table(path)
     if not header or header[0] != "t_s":
         raise CalibrationError(f"{path}: the first column must be t_s (seconds), not "
                                f"{header[0] if header else 'nothing'!r}")
@@ -133,9 +134,9 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     if not present:
         raise CalibrationError(f"{path} has none of the raw columns {', '.join(CHANNELS)}: "
                                "export raw counts (hmi export) and try again")
-    values = _numeric(path, header, rows, ["t_s", *present])
+    values = numeric_columns(path, header, rows, ["t_s", *present])
     t_s = values.pop("t_s")
-    _check_time(path, t_s)
+    check_time(path, t_s)
     return RawRecording(path=path, t_s=t_s, columns=values, header=header, rows=rows,
                         sensor_id=sensor_id)
 
@@ -150,12 +151,12 @@ class EncoderRecording:
 
 
 def read_encoder(path: str) -> EncoderRecording:
-    header, rows = _read_table(path)
+    header, rows = read_table(path)
     if header[:2] != ["t_s", "angle_deg"]:
         raise CalibrationError(f"{path}: an encoder file has the columns t_s,angle_deg, not "
                                f"{','.join(header[:2])}")
-    values = _numeric(path, header, rows, ["t_s", "angle_deg"])
-    _check_time(path, values["t_s"])
+    values = numeric_columns(path, header, rows, ["t_s", "angle_deg"])
+    check_time(path, values["t_s"])
     return EncoderRecording(path, values["t_s"], values["angle_deg"])
 
 

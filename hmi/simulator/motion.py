@@ -236,3 +236,40 @@ class MagneticDisturbance(MotionScript):
         field = self.field_nwu_ut(t_s)
         inv = Rotation.from_quat(base.q_wxyz[:, [1, 2, 3, 0]]).inv()
         return MotionTruth(base.t_s, base.q_wxyz, base.gyro_dps, base.acc_mps2, inv.apply(field))
+
+
+class ScriptedSegment(MotionScript):
+    """A body segment following a scripted session, the sensor strapped on it with an
+    arbitrary mounting: ``phases`` are ``(duration_s, axis, amplitude_deg, cycles)`` with
+    axis 0/1/2 = about the segment's Z/Y/X (or None to hold); each moving phase swings
+    ``amplitude_deg`` both ways ``cycles`` times (a sine). ``segment_to_sensor`` holds the
+    segment's axes in the sensor frame."""
+
+    def __init__(self, neutral_segment: Rotation, segment_to_sensor: np.ndarray, phases,
+                 lever_arm_m=(0.0, 0.0, 0.0)):
+        self.neutral = neutral_segment
+        self.mounting = Rotation.from_matrix(segment_to_sensor)
+        self.phases = list(phases)
+        self._lever = np.asarray(lever_arm_m, dtype=float)
+        self._starts = np.concatenate(([0.0], np.cumsum([p[0] for p in self.phases])))
+
+    def segment_angles_deg(self, t_s) -> np.ndarray:
+        """(n, 3) the true Z, Y, X angles of the segment from neutral."""
+        t = np.asarray(t_s, dtype=float)
+        out = np.zeros((len(t), 3))
+        for (duration, axis, amplitude, cycles), start in zip(self.phases, self._starts):
+            if axis is None:
+                continue
+            tau = t - start
+            inside = (tau >= 0) & (tau < duration)
+            out[inside, axis] = amplitude * np.sin(2 * np.pi * cycles * tau[inside] / duration)
+        return out
+
+    def rotation(self, t_s):
+        segment = self.neutral * Rotation.from_euler("ZYX", np.radians(self.segment_angles_deg(t_s)))
+        return segment * self.mounting.inv()
+
+    def position_m(self, t_s):
+        if not self._lever.any():
+            return np.zeros((len(t_s), 3))
+        return self.rotation(t_s).apply(self._lever)

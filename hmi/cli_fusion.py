@@ -1,0 +1,65 @@
+"""The ``hmi fuse`` and ``hmi rom`` jobs of the command line."""
+
+from __future__ import annotations
+
+from hmi.fusion.body import BodySite
+
+SITES = tuple(s.label for s in BodySite)
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("fuse", help="orientation, angles and rates for a recording",
+                       description="Fuses a recording (calibrated columns, or raw counts with "
+                       "--cal) into q_w,q_x,q_y,q_z (sensor to earth, North-West-Up), angles "
+                       "from the neutral pose (the first still second) and rates, per sample.")
+    p.add_argument("input", metavar="IN.csv")
+    p.add_argument("--out", required=True, metavar="OUT.csv")
+    p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")
+    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="sample rate (default: from t_s)")
+    p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer (heading drifts)")
+    p.add_argument("--site", choices=SITES, default="sensor",
+                   help="name the angles for this body site (the sensor's axes on the segment's)")
+
+    p = sub.add_parser("rom", help="a guided range-of-motion session",
+                       description="Guides a range-of-motion recording: hold neutral, one "
+                       "alignment move, then each axis as far as is comfortable, both ways, "
+                       "three times. Reports the range per axis and stores it (with a plot) "
+                       "in the user's rom folder.")
+    p.add_argument("--source", metavar="URL", help="the base station (or replay:FILE)")
+    p.add_argument("--sensor", type=int, required=True, metavar="ID")
+    p.add_argument("--site", choices=SITES[1:], default="head")
+    p.add_argument("--cal", metavar="CAL.json", help="the sensor's calibration")
+    p.add_argument("--user", default="default")
+    p.add_argument("--simulate", action="store_true",
+                   help="a simulated user with a WISP strapped on at a random angle")
+    p.add_argument("--fast", action="store_true", help="with --simulate: not in real time")
+    p.add_argument("--seed", type=int, default=1)
+
+
+def dispatch(args, console) -> list[str]:
+    if args.job == "fuse":
+        from hmi.fusion.fuse_job import fuse_csv
+
+        return fuse_csv(args.input, args.out, cal_path=args.cal, sensor=args.sensor,
+                        rate_hz=args.rate, use_mag=not args.no_mag, site=args.site)
+    from hmi import app
+    from hmi.calibration import calibration_file as cf
+    from hmi.errors import HmiError
+    from hmi.fusion.rom import protocol
+    from hmi.io.sources import source_for_url
+
+    site = BodySite.named(args.site)
+    if args.simulate:
+        source, _ = app.simulated_rom_source(seed=args.seed, sensor=args.sensor, site=site,
+                                             phases=protocol(site.angle_names),
+                                             reach_deg=(50.0, 35.0, 25.0),
+                                             realtime=not args.fast)
+        calibration = cf.load(args.cal) if args.cal else app.calibrate_simulated_wisp(args.seed, args.sensor)
+    else:
+        if not args.source or not args.cal:
+            raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
+        source, calibration = source_for_url(args.source), cf.load(args.cal)
+    return app.run_rom(source=source, sensor=args.sensor, site_name=args.site,
+                       calibration=calibration, user=args.user, console=console)

@@ -1,0 +1,166 @@
+"""Body frames: sensor-to-segment alignment, the neutral pose, anatomical and joint angles.
+
+Every segment has a frame that means something for the body part (docs/fusion.md has the
+pictures). Angles are intrinsic Z-Y-X rotations of the segment from its neutral pose, in
+degrees, named per site; angular rates are in the same segment frame.
+
+    head, shoulder, foot         wrist (hand), forearm         upper arm (hanging)
+        Z up (crown)               Z up (back of the hand)        X down the arm
+        |  X forward (nose)        |  X along the fingers         Y forward
+        | /                        | /                            Z out to the side
+        |/___ Y left               |/___ Y towards the thumb
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hmi.errors import HmiError
+
+
+class BodySite(Enum):
+    """Where a WISP sits, and what its segment's axes and angles are.
+
+    value: (angle names about Z, Y, X; the segment axis that points up in the neutral pose)"""
+
+    SENSOR = ("sensor", ("yaw", "pitch", "roll"), "+Z")
+    """No body site: the sensor's own axes."""
+    HEAD = ("head", ("turn", "nod", "tilt"), "+Z")
+    """turn: left +; nod: chin down +; tilt: right ear down +."""
+    SHOULDER = ("shoulder", ("turn", "shrug", "tilt"), "+Z")
+    """The chin/shoulder site for shrugs: shrug is the lift about the left-right axis."""
+    WRIST = ("wrist", ("deviation", "flexion", "rotation"), "+Z")
+    """Hand, palm down in neutral: deviation towards the thumb +; flexion palm-wards +;
+    rotation (pronation/supination) thumb up +."""
+    FOREARM = ("forearm", ("swing", "lift", "rotation"), "+Z")
+    UPPER_ARM = ("upper_arm", ("abduction", "flexion", "rotation"), "-X")
+    """Hanging in neutral (X points down the arm)."""
+    FOOT = ("foot", ("turn", "pitch", "roll"), "+Z")
+
+    @property
+    def label(self) -> str:
+        return self.value[0]
+
+    @property
+    def angle_names(self) -> tuple[str, str, str]:
+        return self.value[1]
+
+    @property
+    def up_axis(self) -> str:
+        return self.value[2]
+
+    @classmethod
+    def named(cls, name: str) -> "BodySite":
+        for site in cls:
+            if site.label == name:
+                return site
+        raise HmiError(f"unknown body site {name!r}: choose one of "
+                       f"{', '.join(s.label for s in cls)}")
+
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+@dataclass(frozen=True)
+class SegmentAlignment:
+    """``segment_to_sensor`` (3, 3): its columns are the segment's X, Y, Z axes written in
+    the sensor frame."""
+
+    site: BodySite
+    segment_to_sensor: np.ndarray
+
+    @classmethod
+    def identity(cls, site: BodySite) -> "SegmentAlignment":
+        """The sensor strapped on with its axes along the segment's."""
+        return cls(site, np.eye(3))
+
+    def to_dict(self) -> dict:
+        return {"site": self.site.label, "segment_to_sensor": self.segment_to_sensor.tolist()}
+
+
+def align_from_guided_step(site: BodySite, neutral_acc_mps2: np.ndarray,
+                           move_gyro_dps: np.ndarray, move_axis: str) -> SegmentAlignment:
+    """The short guided step: hold the neutral pose (accelerometer samples), then move
+    along one named axis (gyroscope samples during the move, ``move_axis`` 'X', 'Y' or 'Z'
+    of the segment, the move made in its positive sense). Gravity fixes the segment's up
+    axis exactly; the move's rotation axis fixes the rest."""
+    up_sensor = np.mean(neutral_acc_mps2, axis=0)
+    if np.linalg.norm(up_sensor) < 5.0:
+        raise HmiError("the neutral hold did not measure gravity: hold still in the neutral "
+                       "pose and try again")
+    up_sensor /= np.linalg.norm(up_sensor)
+    w = np.asarray(move_gyro_dps, dtype=float)
+    if len(w) < 10 or np.sqrt(np.mean(np.sum(w**2, axis=1))) < 10.0:
+        raise HmiError(f"too little movement to find the {move_axis} axis: move further, "
+                       "along that axis only")
+    axis = np.linalg.eigh(w.T @ w)[1][:, -1]
+    # the positive sense: the move went out in its positive direction (then came back)
+    excursion = np.cumsum(w @ axis)
+    if excursion[np.argmax(np.abs(excursion))] < 0:
+        axis = -axis
+    up_index, up_sign = _AXIS[site.up_axis[1]], 1.0 if site.up_axis[0] == "+" else -1.0
+    move_index = _AXIS[move_axis]
+    if move_index == up_index:
+        raise HmiError(f"the guided move must be about another axis than {site.up_axis[1]}, "
+                       "which gravity already gives")
+    columns = [None, None, None]
+    columns[up_index] = up_sign * up_sensor
+    moved = axis - (axis @ columns[up_index]) * columns[up_index]
+    if np.linalg.norm(moved) < 0.5:
+        raise HmiError("the move turned about the vertical, not the named axis: start from "
+                       "the neutral pose and move along the named axis")
+    columns[move_index] = moved / np.linalg.norm(moved)
+    third = 3 - up_index - move_index
+    # right-handed: X = Y x Z, Y = Z x X, Z = X x Y
+    a, b = (third + 1) % 3, (third + 2) % 3
+    columns[third] = np.cross(columns[a], columns[b])
+    return SegmentAlignment(site, np.column_stack(columns))
+
+
+class AnatomicalAngles:
+    """Angles of one segment relative to its neutral pose; re-capture the neutral any time."""
+
+    def __init__(self, alignment: SegmentAlignment):
+        self.alignment = alignment
+        self._neutral: Rotation | None = None
+
+    @property
+    def names(self) -> tuple[str, str, str]:
+        return self.alignment.site.angle_names
+
+    def segment_rotation(self, q_wxyz: np.ndarray) -> Rotation:
+        """Segment to earth."""
+        sensor = Rotation.from_quat(np.asarray(q_wxyz)[:, [1, 2, 3, 0]])
+        return sensor * Rotation.from_matrix(self.alignment.segment_to_sensor)
+
+    def capture_neutral(self, q_wxyz: np.ndarray) -> None:
+        """The neutral pose: the mean orientation of the given samples (a still hold)."""
+        self._neutral = self.segment_rotation(q_wxyz).mean()
+
+    def angles_deg(self, q_wxyz: np.ndarray) -> np.ndarray:
+        """(n, 3) angles about Z, Y, X (names in ``names``), degrees."""
+        if self._neutral is None:
+            raise HmiError("no neutral pose yet: hold the neutral pose and capture it first")
+        relative = self._neutral.inv() * self.segment_rotation(q_wxyz)
+        return np.degrees(relative.as_euler("ZYX"))
+
+    def rates_dps(self, gyro_dps: np.ndarray) -> np.ndarray:
+        """(n, 3) angular rate in the segment frame (X, Y, Z), deg/s."""
+        return np.asarray(gyro_dps) @ self.alignment.segment_to_sensor
+
+
+def joint_angles_deg(proximal: AnatomicalAngles, q_proximal: np.ndarray,
+                     distal: AnatomicalAngles, q_distal: np.ndarray,
+                     neutral_rows: slice = slice(0, 40), order: str = "YZX") -> np.ndarray:
+    """(n, 3) angles of the distal segment in the proximal one, relative to their relation
+    in the neutral rows (e.g. the arm straight), intrinsic in ``order``. The default puts
+    the hinge first (about Y, unlimited, then Z and X, each within +-90 degrees): for upper
+    arm -> forearm aligned with a flexion move about Y, column 0 is the elbow's flexion,
+    correct beyond 90 degrees too."""
+    rel = proximal.segment_rotation(q_proximal).inv() * distal.segment_rotation(q_distal)
+    neutral = rel[neutral_rows].mean()
+    return np.degrees((neutral.inv() * rel).as_euler(order))
