@@ -255,3 +255,15 @@ def test_alignment_recovers_a_known_rotation(rng):
     rotation, cos_dip = align_to_accelerometer(measured, up)
     np.testing.assert_allclose(rotation, turn.as_matrix(), atol=1e-8)
     assert cos_dip == pytest.approx(-np.sin(dip))
+
+
+def test_bias_tracker_takes_the_first_rest_when_the_stored_bias_is_stale(rng):
+    t = np.arange(0, 20, 0.025)
+    counts = 2060 + rng.normal(0, 0.3, (len(t), 3))  # 4 deg/s away from the stored bias
+    moving = t < 3
+    counts[moving] += 200 * np.sin(2 * np.pi * t[moving])[:, None]
+    stale = RestBiasTracker(np.full(3, 2048.0), 2.73, from_first_rest=True)
+    bias = stale.update(t, counts)
+    assert np.abs(bias[-1] - 2060).max() < 0.1
+    gated = RestBiasTracker(np.full(3, 2048.0), 2.73)  # a trusted bias: big jumps are motion
+    assert np.abs(gated.update(t, counts)[-1] - 2048).max() < 1e-9

@@ -49,12 +49,13 @@ def calibrate_recording(cal: WispCalibration, rec: RawRecording,
             a, b = rest_at_start(rec)
             bias = counts[a:b].mean(axis=0)
             notes.append(f"gyroscope bias from the rest in the first {rec.t_s[b - 1] - rec.t_s[0]:.1f} s")
+            from_rest = False
         except CalibrationError:
-            bias = sc.bias_counts
+            bias, from_rest = sc.bias_counts, True
             notes.append("the recording does not start at rest: the stored gyroscope bias is "
-                         "used (it may have wandered; start recordings with 3 s of rest)")
+                         "used until the first still second (start recordings with 3 s of rest)")
         if track_gyro_bias:
-            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS)
+            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS, from_first_rest=from_rest)
             acc = cal.get("accelerometer")
             biases = tracker.update(rec.t_s, counts, acc.apply(rec.group("acc"))
                                     if acc is not None and rec.has("acc") else None)
@@ -103,7 +104,7 @@ class StreamCalibrator:
         tracker = self._trackers.get(block.sensor_id)
         if tracker is None:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
-                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS)
+                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS, from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
         bias = tracker.update(block.t_s, counts[:, 3:6], acc)

@@ -213,18 +213,27 @@ class BiasTrackerSettings:
     still_acc_mps2: float = 0.05
     """... and every accelerometer axis' below this (a slow turn moves gravity)."""
     time_constant_s: float = 2.0
+    max_offset_dps: float = 0.25
+    """A still window whose mean differs from the bias by more than this is a slow turn, not
+    bias (a bias wanders by that much only over minutes)."""
 
 
 class RestBiasTracker:
     """Follows the gyroscope bias during use: while the sensor is still (every axis'
-    deviation over the last window below ``still_dps``), the bias moves towards the
-    window's mean with a time constant; while it moves, the bias is held."""
+    deviation over the last window below ``still_dps``, the accelerometer's below
+    ``still_acc_mps2``, and the window's mean within ``max_offset_dps`` of the bias), the
+    bias moves towards the window's mean with a time constant; otherwise it is held."""
 
     def __init__(self, bias_counts: np.ndarray, counts_per_dps: float,
-                 settings: BiasTrackerSettings = BiasTrackerSettings()):
+                 settings: BiasTrackerSettings = BiasTrackerSettings(), *,
+                 from_first_rest: bool = False):
+        """``from_first_rest``: the given bias is only a stored one; the first still window
+        replaces it outright (the bias wanders between sessions by more than the offset
+        gate allows)."""
         self.bias_counts = np.asarray(bias_counts, dtype=float).copy()
         self._counts_per_dps = counts_per_dps
         self.settings = settings
+        self._needs_rest = from_first_rest
         self._history_t = np.empty(0)
         self._history = np.empty((0, 3))
 
@@ -264,8 +273,11 @@ class RestBiasTracker:
         gain = np.where(still, np.minimum(1.0, dt / self.settings.time_constant_s), 0.0)
         out = np.empty((n, 3))
         bias = self.bias_counts
+        max_offset = self.settings.max_offset_dps * self._counts_per_dps
         for i in range(n):
-            if gain[i]:
+            if self._needs_rest and still[i]:
+                bias, self._needs_rest = mean[i, :3].copy(), False
+            elif gain[i] and np.all(np.abs(mean[i, :3] - bias) < max_offset):
                 bias = bias + gain[i] * (mean[i, :3] - bias)
             out[i] = bias
         self.bias_counts = bias

@@ -137,6 +137,10 @@ class AnatomicalAngles:
         sensor = Rotation.from_quat(np.asarray(q_wxyz)[:, [1, 2, 3, 0]])
         return sensor * Rotation.from_matrix(self.alignment.segment_to_sensor)
 
+    @property
+    def has_neutral(self) -> bool:
+        return self._neutral is not None
+
     def capture_neutral(self, q_wxyz: np.ndarray) -> None:
         """The neutral pose: the mean orientation of the given samples (a still hold)."""
         self._neutral = self.segment_rotation(q_wxyz).mean()
@@ -164,3 +168,60 @@ def joint_angles_deg(proximal: AnatomicalAngles, q_proximal: np.ndarray,
     rel = proximal.segment_rotation(q_proximal).inv() * distal.segment_rotation(q_distal)
     neutral = rel[neutral_rows].mean()
     return np.degrees((neutral.inv() * rel).as_euler(order))
+
+
+@dataclass(frozen=True)
+class AngleBlock:
+    """One sensor's angle stream: what the recogniser and the pointer read."""
+
+    sensor_id: int
+    site: BodySite
+    t_s: np.ndarray
+    """(n,) float64 sensor clock, seconds."""
+    host_t_s: np.ndarray
+    q_wxyz: np.ndarray
+    """(n, 4) sensor to earth (NWU)."""
+    angles_deg: np.ndarray
+    """(n, 3) about the segment's Z, Y, X from neutral (names: site.angle_names)."""
+    rates_dps: np.ndarray
+    """(n, 3) angular rate in the segment frame (X, Y, Z), deg/s."""
+    flags: np.ndarray
+
+
+class AngleStage:
+    """The live angle stage: per sensor alignment and neutral pose. The neutral is taken
+    from the first second of the stream (documented: the session starts in the neutral
+    pose) and can be captured again at any time with :meth:`recapture_neutral`."""
+
+    def __init__(self, alignments: dict[int, SegmentAlignment], neutral_s: float = 1.0):
+        self._angles = {sid: AnatomicalAngles(a) for sid, a in alignments.items()}
+        self._neutral_s = neutral_s
+        self._pending: dict[int, list[np.ndarray]] = {}
+        self._pending_s: dict[int, float] = {}
+        self._recapture: set[int] = set()
+
+    def recapture_neutral(self, sensor_id: int | None = None) -> None:
+        """The next ``neutral_s`` of samples become the neutral pose (all sensors if None)."""
+        self._recapture |= set(self._angles) if sensor_id is None else {sensor_id}
+
+    def process(self, block) -> AngleBlock | None:
+        """OrientationBlock in; None until the sensor's neutral pose is known."""
+        angles = self._angles.get(block.sensor_id)
+        if angles is None:
+            angles = self._angles[block.sensor_id] = AnatomicalAngles(
+                SegmentAlignment.identity(BodySite.SENSOR))
+        sid = block.sensor_id
+        if not angles.has_neutral or sid in self._recapture:
+            pending = self._pending.setdefault(sid, [])
+            pending.append(block.q_wxyz)
+            first = self._pending_s.setdefault(sid, float(block.t_s[0]) if len(block.t_s) else 0.0)
+            if len(block.t_s) and block.t_s[-1] - first >= self._neutral_s:
+                angles.capture_neutral(np.vstack(pending))
+                self._pending.pop(sid)
+                self._pending_s.pop(sid)
+                self._recapture.discard(sid)
+            if not angles.has_neutral:
+                return None
+        return AngleBlock(sid, angles.alignment.site, block.t_s, block.host_t_s, block.q_wxyz,
+                          angles.angles_deg(block.q_wxyz), angles.rates_dps(block.gyro_dps),
+                          block.flags)
