@@ -108,10 +108,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
 
-    from hmi import cli_calibrate, cli_fusion
+    from hmi import cli_calibrate, cli_fusion, cli_recognition
 
     cli_calibrate.add_parsers(sub)
     cli_fusion.add_parsers(sub)
+    cli_recognition.add_parsers(sub)
 
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
@@ -121,6 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["train"]:  # everything after 'train' belongs to the training package
+        from hmi.cli_recognition import run_train
+
+        return run_train(argv[1:])
     args = build_parser().parse_args(argv)
     console = Console(soft_wrap=True)
     try:
@@ -167,6 +173,11 @@ def _dispatch(args, console: Console) -> int:
             console.print(f"{port.device}\t{port.description}", highlight=False)
     elif args.job in ("calibrate", "rig"):
         from hmi.cli_calibrate import dispatch
+
+        for line in dispatch(args, console):
+            console.print(line, highlight=False, markup=False)
+    elif args.job in ("evaluate", "recognize"):
+        from hmi.cli_recognition import dispatch
 
         for line in dispatch(args, console):
             console.print(line, highlight=False, markup=False)

@@ -23,6 +23,9 @@ def atomic_write(path: str, chunks: Iterable[str | bytes], *, binary: bool = Fal
                 f.write(chunk)
             f.flush()
             os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a finished file reads like any other
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -1,0 +1,107 @@
+"""`hmi evaluate`: a model measured on a dataset, takes and streams, with plots.
+
+Takes: each take is one window (trimmed like a live one); accuracy, per-class precision
+and recall, confusion matrix. Streams: the live recogniser runs over each stream; a
+detection is a hit when it names a labelled gesture and falls between its start and 1 s
+after its end, and only the first detection of a gesture counts (a second one is a false
+positive); false triggers per hour count detections in rest time; latency is detection
+time minus the gesture's end.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from hmi.recognition.dataset import REST, GestureDataset
+from hmi.recognition.features import resample, select_channels, window_features
+from hmi.recognition.onnx_model import GestureModel
+from hmi.recognition.recognizer import recognize_recording
+
+MATCH_AFTER_END_S = 1.0
+
+
+def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
+    if not data.takes:
+        return {}
+    feats, truth = [], []
+    for take in data.takes:
+        rec = take.recording
+        cols = select_channels(list(rec.channels), model.spec, rec.path)
+        _, x = resample(rec.t_s, rec.x[:, cols], model.spec.rate_hz)
+        feats.append(window_features(x, model.spec))
+        truth.append(take.label)
+    probs = model.predict(np.stack(feats))
+    pred = [model.labels[i] for i in probs.argmax(1)]
+    labels = model.labels
+    confusion = np.zeros((len(labels), len(labels)), dtype=int)
+    for t, p in zip(truth, pred):
+        if t in labels:
+            confusion[labels.index(t), labels.index(p)] += 1
+    per_class = {}
+    for i, lab in enumerate(labels):
+        tp = confusion[i, i]
+        per_class[lab] = {"precision": float(tp / max(confusion[:, i].sum(), 1)),
+                          "recall": float(tp / max(confusion[i].sum(), 1)),
+                          "takes": int(confusion[i].sum())}
+    return {"accuracy": float(np.mean([t == p for t, p in zip(truth, pred)])),
+            "per_class": per_class, "confusion": confusion.tolist(), "labels": labels}
+
+
+def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
+    if not data.streams:
+        return {}
+    tp = fp = fn = 0
+    rest_s, latencies = 0.0, []
+    for stream in data.streams:
+        rec = stream.recording
+        events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
+        truth = [e for e in stream.events if e[2] != REST]
+        matched = [False] * len(truth)
+        for ev in events:
+            hit = None
+            for k, (start, end, label) in enumerate(truth):
+                if label == ev.label and start <= ev.t_s <= end + MATCH_AFTER_END_S:
+                    hit = k
+                    break
+            if hit is not None and not matched[hit]:
+                matched[hit] = True
+                tp += 1
+                latencies.append(ev.t_s - truth[hit][1])
+            else:
+                fp += 1
+        fn += matched.count(False)
+        busy = sum(end - start for start, end, _ in truth)
+        rest_s += max(rec.t_s[-1] - rec.t_s[0] - busy, 0.0)
+    precision = tp / max(tp + fp, 1)
+    recall = tp / max(tp + fn, 1)
+    return {"event_precision": precision, "event_recall": recall,
+            "event_f1": 2 * precision * recall / max(precision + recall, 1e-12),
+            "false_triggers_per_hour": fp / max(rest_s / 3600.0, 1e-9),
+            "latency_p50_s": float(np.median(latencies)) if latencies else None,
+            "events_true": tp + fn, "detections": tp + fp}
+
+
+def plot_confusion(result: dict, folder: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels, confusion = result["labels"], np.array(result["confusion"])
+    fig, ax = plt.subplots(figsize=(1 + 0.5 * len(labels), 1 + 0.5 * len(labels)))
+    ax.imshow(confusion, cmap="Blues")
+    ax.set_xticks(range(len(labels)), labels, rotation=90)
+    ax.set_yticks(range(len(labels)), labels)
+    for i in range(len(labels)):
+        for j in range(len(labels)):
+            if confusion[i, j]:
+                ax.text(j, i, int(confusion[i, j]), ha="center", va="center", fontsize=8)
+    ax.set(xlabel="recognised", ylabel="performed", title="confusion (takes)")
+    fig.tight_layout()
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, "confusion.png")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

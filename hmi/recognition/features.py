@@ -1,0 +1,104 @@
+"""From named channels to the model's input: one tensor layout from window to ONNX,
+``(n_windows, n_channels, n_timepoints)`` float32, with the channel names beside it.
+
+A window (a take, or a slice of a stream) is resampled to ``rate_hz``, trimmed to the
+movement (where the motion energy exceeds ``trim_fraction`` of its peak, plus a margin),
+and stretched to ``length`` points, so that a slow and a quick performance look alike.
+Derived channels: ``centre`` channels lose their window mean (gravity, for the
+accelerometer), ``integrate`` channels gain their running integral (rate -> angle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from hmi.errors import HmiError
+
+
+class RecognitionError(HmiError):
+    """A gesture dataset, model or stream cannot be used; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    channels: tuple[str, ...]
+    """Input channel names, matched by name in recordings and streams."""
+    rate_hz: float = 50.0
+    length: int = 64
+    trim_fraction: float = 0.25
+    margin_s: float = 0.2
+    integrate: tuple[str, ...] = ()
+    centre: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in (*self.integrate, *self.centre):
+            if name not in self.channels:
+                raise RecognitionError(f"feature channel {name} is not among the inputs")
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return (*self.channels, *(f"integral({c})" for c in self.integrate))
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FeatureSpec":
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def default_spec(available: list[str]) -> FeatureSpec:
+    """Angular rate and specific force when present (the default channels), else all."""
+    rate = [c for c in available if c.startswith("gyro_") and c.endswith(("_dps", "_rps"))]
+    acc = [c for c in available if c.startswith("acc_") and c.endswith("_mps2")]
+    if rate:
+        return FeatureSpec(tuple(rate + acc), integrate=tuple(rate), centre=tuple(acc))
+    return FeatureSpec(tuple(available))
+
+
+def resample(t_s: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear resampling onto a uniform grid (recordings may be irregular)."""
+    grid = np.arange(t_s[0], t_s[-1] + 1e-9, 1.0 / rate_hz)
+    return grid, np.column_stack([np.interp(grid, t_s, x[:, i]) for i in range(x.shape[1])])
+
+
+def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.ndarray:
+    """(n, c) uniformly sampled channels in spec order -> (n_features, length) float32."""
+    x = np.asarray(x, dtype=np.float64)
+    names = list(spec.channels)
+    if len(x) < 4:
+        raise RecognitionError("a window needs at least 4 samples")
+    moving = [names.index(c) for c in spec.integrate] or list(range(len(names)))
+    lo, hi = 0, len(x)
+    if trim:
+        energy = np.linalg.norm(x[:, moving] - (0 if spec.integrate else x[:, moving].mean(0)), axis=1)
+        k = max(1, int(round(0.2 * spec.rate_hz)))
+        smooth = np.convolve(energy, np.ones(k) / k, mode="same")
+        active = np.flatnonzero(smooth > spec.trim_fraction * smooth.max()) if smooth.max() > 0 else []
+        if len(active):
+            margin = int(round(spec.margin_s * spec.rate_hz))
+            lo, hi = max(active[0] - margin, 0), min(active[-1] + margin + 1, len(x))
+            if hi - lo < 4:
+                lo, hi = 0, len(x)
+    seg = x[lo:hi].copy()
+    for c in spec.centre:
+        i = names.index(c)
+        seg[:, i] -= seg[:, i].mean()
+    parts = [seg] + ([np.cumsum(seg[:, [names.index(c) for c in spec.integrate]], axis=0)
+                      / spec.rate_hz] if spec.integrate else [])
+    full = np.hstack(parts)
+    idx = np.linspace(0, len(full) - 1, spec.length)
+    base = np.arange(len(full))
+    return np.stack([np.interp(idx, base, full[:, i]) for i in range(full.shape[1])]).astype(np.float32)
+
+
+def select_channels(available: list[str], spec: FeatureSpec, where: str) -> list[int]:
+    """Column indices of the spec's channels in ``available``; a clear error if any is missing."""
+    missing = [c for c in spec.channels if c not in available]
+    if missing:
+        raise RecognitionError(f"{where} lacks the channel(s) {', '.join(missing)} that the model "
+                               f"was trained on ({', '.join(spec.channels)}): record them, or "
+                               "train a model on the channels you have")
+    return [available.index(c) for c in spec.channels]

@@ -1,0 +1,173 @@
+"""The gesture trainer and recogniser: dataset checks, training, ONNX export with its
+contract, the runtime's refusals, post-processing filters, recognition in a stream."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hmi.cli import main
+from hmi.recognition.dataset import load_dataset
+from hmi.recognition.features import FeatureSpec, RecognitionError, default_spec, window_features
+from hmi.recognition.onnx_model import GestureModel
+from hmi.recognition.postprocess import Consensus, Decision, Hysteresis, PostProcessor, Refractory
+
+GESTURES = ("nod", "shake", "tilt")
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    from training.simulated_dataset import write_dataset
+
+    folder = tmp_path_factory.mktemp("gestures") / "ds"
+    write_dataset(str(folder), seed=3, gestures=GESTURES, takes=5, rest_takes=3, streams=1,
+                  stream_s=60.0)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def model_path(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("model") / "m.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(dataset), "--out",
+                           str(out), "--members", "1", "--epochs", "60", "--seed", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote" in proc.stdout and "max difference" in proc.stdout
+    return out
+
+
+def test_dataset_format_is_read_and_checked(dataset, tmp_path):
+    data = load_dataset(str(dataset))
+    assert data.gestures == sorted(GESTURES)
+    assert len(data.takes) == 3 * 5 + 3 and len(data.streams) == 1 and data.streams[0].events
+    assert data.channels[:3] == ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]
+    empty = tmp_path / "bad"
+    (empty / "wave").mkdir(parents=True)
+    with pytest.raises(RecognitionError, match="'wave' has no takes"):
+        load_dataset(str(empty))
+    few = tmp_path / "few"
+    (few / "nod").mkdir(parents=True)
+    for k in range(2):
+        (few / "nod" / f"t{k}.csv").write_text((dataset / "nod" / "take00.csv").read_text())
+    with pytest.raises(RecognitionError, match=r"too few takes for nod \(2\)"):
+        load_dataset(str(few))
+    bad = tmp_path / "nan"
+    (bad / "nod").mkdir(parents=True)
+    lines = (dataset / "nod" / "take00.csv").read_text().splitlines()
+    lines[5] = lines[5].replace(lines[5].split(",")[2], "nan", 1)
+    for k in range(3):
+        (bad / "nod" / f"t{k}.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecognitionError, match="line 6.*NaN"):
+        load_dataset(str(bad))
+
+
+def test_features_trim_and_stretch_to_one_layout():
+    spec = FeatureSpec(("gyro_x_dps", "acc_x_mps2"), rate_hz=50.0, length=32,
+                       integrate=("gyro_x_dps",), centre=("acc_x_mps2",))
+    t = np.arange(0, 4, 0.02)
+    gyro = np.where((t > 1.5) & (t < 2.5), 100 * np.sin(np.pi * (t - 1.5)), 0.0)
+    x = np.column_stack([gyro, 9.81 + 0 * t])
+    f = window_features(x, spec)
+    assert f.shape == (3, 32) and f.dtype == np.float32
+    assert spec.feature_names == ("gyro_x_dps", "acc_x_mps2", "integral(gyro_x_dps)")
+    assert abs(f[1]).max() < 1e-6  # gravity removed
+    assert f[2, -1] == pytest.approx(np.trapezoid(gyro, t), rel=0.05)  # the integral is the angle
+    assert f[0, 0] < 20 and f[0].max() > 90  # trimmed close to the movement
+
+
+def test_training_writes_a_model_with_its_contract_and_card(model_path):
+    model = GestureModel(str(model_path))
+    assert model.labels == sorted(GESTURES) + ["rest"]
+    assert model.spec.channels == ("gyro_x_dps", "gyro_y_dps", "gyro_z_dps", "acc_x_mps2",
+                                   "acc_y_mps2", "acc_z_mps2")
+    assert model.contract["versions"]["wisp-hmi"] and model.contract["training"]["takes"] == 18
+    assert model_path.stat().st_size < 200 * 1024
+    card = model_path.with_suffix(".md").read_text()
+    assert "parity torch vs onnxruntime" in card and "Limits" in card
+    probs = model.predict(np.zeros((2, len(model.spec.feature_names), model.spec.length), np.float32))
+    np.testing.assert_allclose(probs.sum(1), 1.0, atol=1e-5)
+
+
+def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
+    assert main(["evaluate", "--model", str(model_path), "--data", str(dataset), "--plots",
+                 str(tmp_path / "plots")]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for key in ("accuracy", "event_f1", "false_triggers_per_hour", "latency_p50_s"):
+        assert key in result
+    assert result["accuracy"] > 0.8
+    assert (tmp_path / "plots" / "confusion.png").exists()
+    stream = dataset / "streams" / "stream00.csv"
+    out = tmp_path / "events.csv"
+    assert main(["recognize", "--model", str(model_path), "--input", str(stream), "--out", str(out)]) == 0
+    rows = out.read_text().splitlines()
+    assert rows[0] == "t_s,label,confidence"
+    labels = (dataset / "streams" / "stream00.labels.csv").read_text().splitlines()[1:]
+    truth = [(float(a), float(b), lab) for a, b, lab in (r.split(",") for r in labels)]
+    hits = 0
+    for row in rows[1:]:
+        t, lab, conf = row.split(",")
+        assert 0 <= float(conf) <= 1
+        hits += any(a <= float(t) <= b + 1.0 and lab == L for a, b, L in truth)
+    assert hits >= len(truth) // 2  # most gestures found in the stream
+
+
+def test_runtime_refuses_mismatches(model_path, tmp_path, capsys):
+    stream = tmp_path / "s.csv"
+    stream.write_text("t_s,acc_x_mps2\n" + "".join(f"{k * 0.025:.3f},0\n" for k in range(200)))
+    code = main(["recognize", "--model", str(model_path), "--input", str(stream), "--out",
+                 str(tmp_path / "e.csv")])
+    assert code == 2 and "lacks the channel(s) gyro_x_dps" in capsys.readouterr().err
+    assert not (tmp_path / "e.csv").exists()
+    import onnx
+    from onnx import helper, TensorProto
+
+    graph = helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "g",
+                              [helper.make_tensor_value_info("x", TensorProto.FLOAT, [None, 9, 64])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [None, 9, 64])])
+    plain = tmp_path / "plain.onnx"
+    onnx.save(helper.make_model(graph), str(plain))
+    with pytest.raises(RecognitionError, match="no wisp-hmi contract"):
+        GestureModel(str(plain))
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(RecognitionError, match="not a readable ONNX model"):
+        GestureModel(str(tmp_path / "junk.onnx"))
+
+
+def test_training_bad_input_leaves_no_model(tmp_path):
+    (tmp_path / "ds" / "nod").mkdir(parents=True)
+    out = tmp_path / "m.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(tmp_path / "ds"),
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "has no takes" in proc.stderr
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["ds"]
+
+
+def test_default_channels_prefer_rate_and_specific_force():
+    spec = default_spec(["acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps",
+                         "gyro_z_dps", "mag_x_norm"])
+    assert spec.integrate == ("gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
+    assert spec.centre == ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2")
+    assert "mag_x_norm" not in spec.channels
+
+
+def test_post_processing_filters():
+    c = Consensus(2, 3)
+    assert c(Decision(0.0, "nod", 0.9)).label == "rest"
+    assert c(Decision(0.1, "nod", 0.8)).label == "nod"
+    h = Hysteresis(release=0.3)
+    assert h(Decision(0.2, "nod", 0.8), {"nod": 0.8}) is not None
+    assert h(Decision(0.3, "rest", 0.4), {"nod": 0.4}) is None  # still the same gesture
+    assert h(Decision(0.4, "rest", 0.9), {"nod": 0.1}) is None  # released
+    assert h(Decision(0.5, "nod", 0.8), {"nod": 0.8}) is not None  # a new one
+    r = Refractory(0.6)
+    from hmi.recognition.postprocess import GestureEvent
+
+    assert r(GestureEvent(1.0, "nod", 0.9)) is not None
+    assert r(GestureEvent(1.3, "tilt", 0.9)) is None
+    assert r(GestureEvent(1.7, "tilt", 0.9)) is not None
+    post = PostProcessor(["nod", "rest"], {"nod": 0.6})
+    probs = [np.array([0.9, 0.1])] * 6 + [np.array([0.1, 0.9])] * 6 + [np.array([0.95, 0.05])] * 3
+    events = [e for k, p in enumerate(probs) if (e := post(k * 0.1, p))]
+    assert [round(e.t_s, 1) for e in events] == [0.1, 1.3]

@@ -1,0 +1,1 @@
+"""Training gesture models (PyTorch, CPU). Imports hmi; hmi never imports this package."""

@@ -1,0 +1,95 @@
+"""Export to ONNX with the wisp-hmi contract, a parity check, and a model card beside."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+from hmi import __version__
+from hmi.errors import HmiError
+from hmi.recognition.onnx_model import FORMAT, VERSION
+
+PARITY_TOLERANCE = 1e-4
+
+
+def export_model(model, labels, spec, x_train, summary, out: str, settings) -> list[str]:
+    import onnx
+    import onnxruntime as ort
+
+    contract = {
+        "format": FORMAT, "version": VERSION, "labels": labels, "features": spec.to_dict(),
+        "normalization": {"mean": model.members[0].mean.flatten().tolist(),
+                          "std": model.members[0].std.flatten().tolist(), "applied": "inside"},
+        "window_s": settings.window_s, "hop_s": settings.hop_s,
+        "thresholds": {lab: 0.6 for lab in labels if lab != "rest"},
+        "training": summary,
+        "versions": {"wisp-hmi": __version__, "torch": torch.__version__, "onnx": onnx.__version__,
+                     "python": platform.python_version()},
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    folder = os.path.dirname(os.path.abspath(out))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".onnx", dir=folder)
+    os.close(fd)
+    try:
+        dummy = torch.from_numpy(x_train[:1])
+        torch.onnx.export(model, dummy, tmp, input_names=["features"], output_names=["probabilities"],
+                          dynamic_axes={"features": {0: "n"}, "probabilities": {0: "n"}},
+                          opset_version=17, dynamo=False)
+        proto = onnx.load(tmp)
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = "wisp_hmi", json.dumps(contract)
+        onnx.save(proto, tmp)
+        session = ort.InferenceSession(tmp, providers=["CPUExecutionProvider"])
+        batch = x_train[: min(64, len(x_train))]
+        with torch.no_grad():
+            expected = model(torch.from_numpy(batch)).numpy()
+        got = session.run(None, {"features": batch})[0]
+        diff = float(np.abs(expected - got).max())
+        if diff > PARITY_TOLERANCE:
+            raise HmiError(f"the exported model differs from the trained one by {diff:.2e} "
+                           f"(more than {PARITY_TOLERANCE:g}): not written; report this with "
+                           "the dataset")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    card = os.path.splitext(out)[0] + ".md"
+    with open(card + ".part", "w") as f:
+        f.write(model_card(out, contract, diff))
+    os.replace(card + ".part", card)
+    size_kb = os.path.getsize(out) / 1024
+    return [f"{len(labels) - 1} gestures ({', '.join(labels[:-1])}) + rest; train accuracy "
+            f"{summary['train_accuracy']:.3f}; {summary['seconds']} s",
+            f"wrote {out} ({size_kb:.0f} KB; torch vs onnxruntime max difference {diff:.1e}) "
+            f"and its model card {card}"]
+
+
+def model_card(path: str, contract: dict, parity: float) -> str:
+    t = contract["training"]
+    f = contract["features"]
+    return "\n".join([
+        f"# Gesture model {os.path.basename(path)}", "",
+        f"- labels: {', '.join(contract['labels'])} (rest is 'no gesture')",
+        f"- input channels: {', '.join(f['channels'])}; derived: running integral of "
+        f"{', '.join(f['integrate']) or 'none'}; window mean removed from {', '.join(f['centre']) or 'none'}",
+        f"- {f['rate_hz']:g} Hz, trimmed to the movement, stretched to {f['length']} points; "
+        f"stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",
+        f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
+        f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
+        f"- ensemble of {len(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
+        f"{t['seconds']} s to train",
+        f"- recommended thresholds: {contract['thresholds']}",
+        f"- parity torch vs onnxruntime: {parity:.1e}",
+        f"- versions: {contract['versions']}; made {contract['date']}", "",
+        "Limits: trained for one person; gestures far from the recorded takes (much bigger, "
+        "in another posture, another sensor site) are not covered. Evaluate on your own "
+        "streams with `hmi evaluate` before relying on it.", ""])
