@@ -34,14 +34,12 @@ from hmi.calibration.magnetometer import (
 )
 from hmi.calibration.recording_csv import EncoderRecording, RawRecording
 from hmi.calibration.report import PAPER_TABLE_1
-from hmi.io.protocol import CHANNELS
 from hmi.simulator import rigs
 from hmi.simulator.system import wisp_errors
 
 
 def raw(run, name):
-    return RawRecording(name, run.t_s, {c: run.counts[:, i].astype(float)
-                                        for i, c in enumerate(CHANNELS)}, [], [])
+    return RawRecording.from_counts(name, run.t_s, run.counts)
 
 
 def timed(fn):

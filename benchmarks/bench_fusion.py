@@ -24,44 +24,20 @@ import numpy as np
 from ahrs.filters import Madgwick
 from scipy.spatial.transform import Rotation
 
-from hmi.calibration.accelerometer import NineParameterCalibrator, find_poses
+from hmi import app
 from hmi.calibration.apply import StreamCalibrator
-from hmi.calibration.calibration_file import SensorCalibration, WispCalibration
-from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
-from hmi.calibration.magnetometer import EllipsoidCalibrator, align_to_accelerometer
-from hmi.calibration.recording_csv import EncoderRecording, RawRecording
+from hmi.calibration.calibration_file import WispCalibration
 from hmi.fusion.orientation import FusionSettings, OrientationEstimator
-from hmi.io.protocol import CHANNELS
 from hmi.io.samples import SampleBlock
-from hmi.simulator import rigs
 from hmi.simulator.motion import FIELD_UT, MagneticDisturbance, Rest, activity_session
 from hmi.simulator.system import VirtualWisp, wisp_errors
 
 RATE = 40.0
 
 
-def raw(run):
-    return RawRecording("rig", run.t_s, {c: run.counts[:, i].astype(float)
-                                         for i, c in enumerate(CHANNELS)}, [], [])
-
-
 def calibrate(seed: int, sid: int) -> WispCalibration:
-    fixture = rigs.static_fixture(seed, sid)
-    poses = find_poses(raw(fixture))
-    a = NineParameterCalibrator().fit(poses.mean_counts)
-    acc = SensorCalibration(a.bias_counts_, a.matrix_, "m/s^2", a.model, a.residual_rms_mps2)
-    runs = []
-    for k in range(0, 18, 2):
-        p = rigs.pendulum_run(seed, sid, k)
-        runs.append(PendulumRun(raw(p), EncoderRecording("enc", p.encoder_t_s, p.encoder_angle_deg)))
-    gyro = PendulumCalibrator(acc).fit(runs).calibration(["rig"])
-    hand = rigs.hand_rotation(seed, sid, feedback=True)
-    el = EllipsoidCalibrator().fit(hand.counts[:, 6:9])
-    up = np.array([acc.apply(fixture.counts[x:y, :3]).mean(0) for x, y in poses.intervals])
-    mu = np.array([el.transform(fixture.counts[x:y, 6:9]).mean(0) for x, y in poses.intervals])
-    rotation, _ = align_to_accelerometer(mu, up)
-    mag = SensorCalibration(el.bias_counts_, rotation @ el.matrix_, "normalised", el.model, 0.0)
-    return WispCalibration(sid, {"accelerometer": acc, "gyroscope": gyro, "magnetometer": mag})
+    """On the simulated rigs, with 9 pendulum runs."""
+    return app.calibrate_simulated_wisp(seed, sid, pendulum_orientations=range(0, 18, 2))
 
 
 def session(seed, sid, cal, motion, seconds, run):

@@ -197,7 +197,6 @@ def _calibrated_columns(blocks, cal_paths, console):
     from hmi.calibration import calibration_file as cf
     from hmi.calibration.apply import CALIBRATED_COLUMNS, calibrate_recording
     from hmi.calibration.recording_csv import RawRecording
-    from hmi.io.protocol import CHANNELS
     from hmi.io.recording import join_blocks
 
     cals = {}
@@ -215,9 +214,7 @@ def _calibrated_columns(blocks, cal_paths, console):
             console.print(f"sensor {sid} (from its calibration file) is not in the recording")
             continue
         joined = join_blocks(mine, sid)
-        rec = RawRecording(f"sensor {sid}", joined.t_s,
-                           {c: joined.counts[:, i].astype(float) for i, c in enumerate(CHANNELS)},
-                           [], [])
+        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts)
         arrays, notes = calibrate_recording(cal, rec)
         for note in notes:
             console.print(f"sensor {sid}: {note}")
@@ -323,26 +320,24 @@ def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: st
     return csv_out
 
 
-def calibrate_simulated_wisp(seed: int, sensor: int):
+def calibrate_simulated_wisp(seed: int, sensor: int, pendulum_orientations=(0, 3, 6, 9, 12, 15)):
     """Calibrate a simulated WISP the way a clinic would, on the simulated rigs (fixture,
-    six pendulum runs, guided hand rotation aligned to the accelerometer)."""
+    pendulum runs, guided hand rotation aligned to the accelerometer)."""
     from hmi.calibration.accelerometer import NineParameterCalibrator, find_poses
     from hmi.calibration.calibration_file import SensorCalibration, WispCalibration
     from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
     from hmi.calibration.magnetometer import EllipsoidCalibrator, align_to_accelerometer
     from hmi.calibration.recording_csv import EncoderRecording, RawRecording
-    from hmi.io.protocol import CHANNELS
     from hmi.simulator import rigs
 
     def raw(run):
-        return RawRecording("rig", run.t_s, {c: run.counts[:, i].astype(float)
-                                             for i, c in enumerate(CHANNELS)}, [], [])
+        return RawRecording.from_counts("rig", run.t_s, run.counts)
 
     fixture = rigs.static_fixture(seed, sensor)
     poses = find_poses(raw(fixture))
     a = NineParameterCalibrator().fit(poses.mean_counts)
     acc = SensorCalibration(a.bias_counts_, a.matrix_, "m/s^2", a.model, a.residual_rms_mps2)
-    runs = [rigs.pendulum_run(seed, sensor, k) for k in (0, 3, 6, 9, 12, 15)]
+    runs = [rigs.pendulum_run(seed, sensor, k) for k in pendulum_orientations]
     gyro = PendulumCalibrator(acc).fit(
         [PendulumRun(raw(p), EncoderRecording("enc", p.encoder_t_s, p.encoder_angle_deg))
          for p in runs]).calibration(["simulated pendulum"])

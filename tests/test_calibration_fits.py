@@ -31,8 +31,7 @@ SEED = 7
 
 
 def raw(run, name="rec"):
-    return RawRecording(name, run.t_s, {c: run.counts[:, i].astype(float)
-                                        for i, c in enumerate(CHANNELS)}, [], [])
+    return RawRecording.from_counts(name, run.t_s, run.counts)
 
 
 @pytest.fixture(scope="module")

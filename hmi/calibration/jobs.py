@@ -107,7 +107,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
     alignment = None
     acc = cal.get("accelerometer")
     if align_path and acc is None:
-        raise CalibrationError(f"aligning needs the accelerometer calibration: give --cal "
+        raise CalibrationError("aligning needs the accelerometer calibration: give --cal "
                                "with one (hmi calibrate accel)")
     if acc is not None and align_path:
         poses_rec = read_recording(align_path, sensor)

@@ -34,6 +34,12 @@ class RawRecording:
     sensor_id: int | None = None
     """The WISP, when the file has a sensor column."""
 
+    @classmethod
+    def from_counts(cls, name: str, t_s: np.ndarray, counts: np.ndarray) -> "RawRecording":
+        """A recording held in memory: (n, 9) counts in CHANNELS order (a rig run, a log)."""
+        return cls(name, np.asarray(t_s, dtype=float),
+                   {c: np.asarray(counts)[:, i].astype(float) for i, c in enumerate(CHANNELS)}, [], [])
+
     @property
     def rate_hz(self) -> float:
         return float(1.0 / np.median(np.diff(self.t_s)))

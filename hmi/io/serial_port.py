@@ -23,7 +23,7 @@ import serial
 
 from hmi.errors import SourceError
 from hmi.io.protocol import USB_BAUD
-from hmi.io.samples import LinkEvent, StreamBatch
+from hmi.io.samples import LinkEvent
 
 
 @dataclass(frozen=True)
