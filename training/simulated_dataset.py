@@ -47,9 +47,13 @@ class SimulatedRecorder:
 
 def write_dataset(folder: str, *, seed: int = 1, gestures=GESTURES, takes: int = 6,
                   rest_takes: int = 4, streams: int = 1, stream_s: float = 120.0,
-                  user: SimulatedUser | None = None) -> SimulatedUser:
+                  user: SimulatedUser | None = None, session: int = 0) -> SimulatedUser:
+    """``seed`` picks the user (and their WISP); ``session`` a new recording session of the
+    same user (new takes and streams), for held-out evaluation."""
     rng = np.random.default_rng([seed, 42])
     user = user or SimulatedUser.draw(rng)
+    if session:
+        rng = np.random.default_rng([seed, 42, session])
     rec = SimulatedRecorder(seed)
     for label in gestures:
         os.makedirs(os.path.join(folder, label), exist_ok=True)
