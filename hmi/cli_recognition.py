@@ -23,7 +23,10 @@ def add_parsers(sub) -> None:
                        "precision, recall, F1, false triggers per hour and latency.")
     p.add_argument("--model", required=True, metavar="MODEL.onnx")
     p.add_argument("--data", required=True, metavar="DATASET")
-    p.add_argument("--plots", default=None, metavar="FOLDER", help="write the confusion matrix here")
+    p.add_argument("--plots", default=None, metavar="FOLDER",
+                   help="write the confusion matrix and per-class precision/recall here")
+    p.add_argument("--cross-validate", action="store_true",
+                   help="also leave-one-take-out cross-validation (retrains; needs PyTorch)")
     p = sub.add_parser("recognize", help="find gestures in a recording",
                        description="Runs the live recogniser over a CSV stream and writes "
                        "t_s,label,confidence, one row per detected gesture.")
@@ -42,20 +45,38 @@ def run_train(argv: list[str]) -> int:
     return subprocess.call([sys.executable, "-m", "training.train", *argv])
 
 
+def _cross_validate(data: str) -> dict:
+    proc = subprocess.run([sys.executable, "-m", "training.crossval", "--data", data],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        message = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "failed"
+        if "No module named 'torch'" in proc.stderr:
+            message = "cross-validation retrains: install PyTorch (pip install 'wisp-hmi[training]')"
+        raise HmiError(message.removeprefix("hmi evaluate: "))
+    return json.loads(proc.stdout)
+
+
 def dispatch(args, console) -> list[str]:
     from hmi.recognition.onnx_model import GestureModel
 
     model = GestureModel(args.model)
     if args.job == "evaluate":
         from hmi.recognition.dataset import load_dataset
-        from hmi.recognition.evaluation import evaluate_streams, evaluate_takes, plot_confusion
+        from hmi.recognition.evaluation import (
+            evaluate_streams,
+            evaluate_takes,
+            plot_confusion,
+            plot_per_class,
+        )
 
         data = load_dataset(args.data, min_takes=1)
         result = {**evaluate_takes(model, data), **evaluate_streams(model, data)}
         if not result:
             raise HmiError(f"{args.data} has nothing to evaluate on")
         if args.plots and "confusion" in result:
-            result["plots"] = [plot_confusion(result, args.plots)]
+            result["plots"] = [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
+        if args.cross_validate:
+            result["cross_validation"] = _cross_validate(args.data)
         return [json.dumps(result, indent=2)]
     from hmi.io.atomic_file import atomic_write
     from hmi.recognition.dataset import read_csv_recording

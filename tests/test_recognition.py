@@ -98,6 +98,7 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
         assert key in result
     assert result["accuracy"] > 0.8
     assert (tmp_path / "plots" / "confusion.png").exists()
+    assert (tmp_path / "plots" / "per_class.png").exists()
     stream = dataset / "streams" / "stream00.csv"
     out = tmp_path / "events.csv"
     assert main(["recognize", "--model", str(model_path), "--input", str(stream), "--out", str(out)]) == 0
@@ -171,3 +172,16 @@ def test_post_processing_filters():
     probs = [np.array([0.9, 0.1])] * 6 + [np.array([0.1, 0.9])] * 6 + [np.array([0.95, 0.05])] * 3
     events = [e for k, p in enumerate(probs) if (e := post(k * 0.1, p))]
     assert [round(e.t_s, 1) for e in events] == [0.1, 1.3]
+
+
+def test_leave_one_take_out_cross_validation(dataset):
+    from dataclasses import replace
+
+    from training.crossval import cross_validate
+    from training.train import TrainSettings
+
+    result = cross_validate(load_dataset(str(dataset)),
+                            replace(TrainSettings(seed=2), members=1, max_epochs=60))
+    assert result["folds"] == 5 and len(result["per_fold"]) == 5
+    assert 0.0 <= result["accuracy"] <= 1.0
+    assert result["accuracy"] > 0.6  # far above chance (1/3) with a short training

@@ -105,3 +105,27 @@ def plot_confusion(result: dict, folder: str) -> str:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def plot_per_class(result: dict, folder: str) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = result["labels"]
+    precision = [result["per_class"][lab]["precision"] for lab in labels]
+    recall = [result["per_class"][lab]["recall"] for lab in labels]
+    fig, ax = plt.subplots(figsize=(1.5 + 0.6 * len(labels), 3.5))
+    pos = np.arange(len(labels))
+    ax.bar(pos - 0.2, precision, 0.4, label="precision")
+    ax.bar(pos + 0.2, recall, 0.4, label="recall")
+    ax.set_xticks(pos, labels, rotation=45)
+    ax.set(ylim=(0, 1.05), title="per-class precision and recall (takes)")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, "per_class.png")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
