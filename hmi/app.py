@@ -422,3 +422,93 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
     lines = [f"{r.name:>10s}: {r.min_deg:+6.1f} to {r.max_deg:+6.1f} deg; comfortable "
              f"{r.comfortable_min_deg:+6.1f} to {r.comfortable_max_deg:+6.1f}" for r in ranges]
     return [*lines, f"saved {path} and {png}"]
+
+
+def simulated_recording_source(*, seed: int, sensor: int, slots, realtime: bool):
+    """A simulated user who follows the recording session's prompts (a short reaction
+    time after each 'now'), rests, then goes about ordinary activity."""
+    from hmi.io.sources.scheme_sim import SimulatedSource
+    from hmi.simulator.gestures import GestureSession, SimulatedUser, perform
+    from hmi.simulator.motion import Delayed, activity_session
+
+    rng = np.random.default_rng([seed, sensor, 88])
+    user = SimulatedUser.draw(np.random.default_rng([seed, 42]))
+    performances = [perform(s.label, s.start_s + rng.uniform(0.3, 0.6), user, rng)
+                    for s in slots if s.kind == "take"]
+    activity = next(s for s in slots if s.kind == "activity")
+    background = Delayed(activity_session(rng, activity.duration_s, reach_deg=(25.0, 12.0, 8.0)),
+                         activity.start_s)
+    motion = GestureSession(performances, user, rng, background=background)
+    system = WispSystem(SimulationSettings(n_wisps=1, seed=seed, first_sensor_id=sensor),
+                        motions={sensor: motion})
+    total = slots[-1].start_s + slots[-1].duration_s + 1.0
+    return SimulatedSource(system, seconds=total, realtime=realtime)
+
+
+def run_record_gestures(*, source: Source, sensor: int, calibration, slots, folder: str,
+                        review, console: Console) -> list[str]:
+    """Record a guided session into a dataset folder; ``review(label, index, problems)``
+    returns 'keep', 'delete' or a new label for each take."""
+    from hmi.calibration.apply import StreamCalibrator
+    from hmi.recognition.features import default_spec
+    from hmi.recognition.recording_session import (
+        consistency_checks,
+        movement_checks,
+        prompt_at,
+        take_features,
+    )
+
+    calibrate = StreamCalibrator({sensor: calibration})
+    got, start = [], {}
+
+    def collect(batch, now):
+        for block in batch.blocks:
+            if block.sensor_id == sensor:
+                got.append(calibrate.process(block))
+                start.setdefault("t", now)
+
+    def render(now):
+        return prompt_at(slots, now - start["t"]) if "t" in start else f"waiting for WISP {sensor}"
+
+    stream(source, console=console, title="recording gestures", sinks=[collect], render=render,
+           seconds=slots[-1].start_s + slots[-1].duration_s + 5.0)
+    if not got:
+        raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
+    t = np.concatenate([b.t_s for b in got])
+    t = t - t[0]
+    acc = np.concatenate([b.acc_mps2 for b in got])
+    gyro = np.concatenate([b.gyro_dps for b in got])
+    x = np.hstack([acc, gyro])
+    names = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps"]
+    spec = default_spec(names)
+    order = [names.index(c) for c in spec.channels]
+    cuts, feats = {}, {}
+    for slot in slots:
+        sel = (t >= slot.start_s - 0.5) & (t <= slot.start_s + slot.duration_s + 0.5)
+        cuts[slot] = (t[sel], x[sel])
+        if slot.kind == "take" and sel.sum() > 10:
+            feats.setdefault(slot.label, []).append(take_features(t[sel], x[sel][:, order], spec))
+    similar = consistency_checks(feats)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    kept, dropped = 0, []
+    for slot, (ts, xs) in cuts.items():
+        label = slot.label
+        if slot.kind == "take":
+            problems = movement_checks(ts, xs[:, 3:6]) + similar.get((label, slot.index), [])
+            verdict = review(label, slot.index, problems)
+            if verdict == "delete":
+                dropped.append(f"{label} take {slot.index + 1}: {', '.join(problems) or 'deleted'}")
+                continue
+            label = verdict if verdict != "keep" else label
+        folder_of = os.path.join(folder, label)
+        os.makedirs(folder_of, exist_ok=True)
+        name = f"{slot.kind}-{stamp}-{slot.index:02d}.csv"
+        atomic_write(os.path.join(folder_of, name),
+                     ["t_s," + ",".join(names) + "\n",
+                      *(f"{a:.3f}," + ",".join(f"{v:.4f}" for v in row) + "\n"
+                        for a, row in zip(ts, xs))])
+        kept += 1
+    lines = [f"kept {kept} recordings in {folder}"]
+    if dropped:
+        lines += ["not kept (record them again with --gestures LABEL --takes N):", *dropped]
+    return lines

@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     cli_calibrate.add_parsers(sub)
     cli_fusion.add_parsers(sub)
     cli_recognition.add_parsers(sub)
+    cli_recognition.add_recording_parser(sub)
 
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
@@ -176,7 +177,7 @@ def _dispatch(args, console: Console) -> int:
 
         for line in dispatch(args, console):
             console.print(line, highlight=False, markup=False)
-    elif args.job in ("evaluate", "recognize"):
+    elif args.job in ("evaluate", "recognize", "record-gestures"):
         from hmi.cli_recognition import dispatch
 
         for line in dispatch(args, console):

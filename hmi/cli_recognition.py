@@ -35,6 +35,57 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", required=True, metavar="EVENTS.csv")
 
 
+def add_recording_parser(sub) -> None:
+    p = sub.add_parser("record-gestures", help="a guided session recording gesture takes",
+                       description="Prompts the user take by take ('get ready - nod now - "
+                       "rest'), then rest and ordinary activity; checks every take (too short, "
+                       "too little movement, clipped, inconsistent, too similar to another "
+                       "gesture) and lets the therapist keep, delete or relabel it. Takes go "
+                       "into DATASET/<gesture>/ (docs/recognition.md).")
+    p.add_argument("--data", required=True, metavar="DATASET", help="dataset folder (added to)")
+    p.add_argument("--gestures", required=True, help="comma-separated names, e.g. nod,shake")
+    p.add_argument("--takes", type=int, default=5, help="takes per gesture (default 5)")
+    p.add_argument("--sensor", type=int, required=True, metavar="ID")
+    p.add_argument("--source", metavar="URL")
+    p.add_argument("--cal", metavar="CAL.json")
+    p.add_argument("--auto", action="store_true",
+                   help="no questions: keep the takes that pass the checks, drop the others")
+    p.add_argument("--simulate", action="store_true", help="a simulated user follows the prompts")
+    p.add_argument("--fast", action="store_true", help="with --simulate: not in real time")
+    p.add_argument("--seed", type=int, default=1)
+
+
+def run_record_gestures(args, console) -> list[str]:
+    from hmi import app
+    from hmi.calibration import calibration_file as cf
+    from hmi.io.sources import source_for_url
+    from hmi.recognition.recording_session import schedule
+
+    gestures = [g.strip() for g in args.gestures.split(",") if g.strip()]
+    if not gestures or "rest" in gestures:
+        raise HmiError("--gestures names the gestures to record (rest is recorded anyway)")
+    slots = schedule(gestures, args.takes)
+    if args.simulate:
+        source = app.simulated_recording_source(seed=args.seed, sensor=args.sensor, slots=slots,
+                                                realtime=not args.fast)
+        calibration = cf.load(args.cal) if args.cal else app.calibrate_simulated_wisp(args.seed, args.sensor)
+    else:
+        if not args.source or not args.cal:
+            raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
+        source, calibration = source_for_url(args.source), cf.load(args.cal)
+
+    def review(label, index, problems):
+        head = f"{label} take {index + 1}: " + ("; ".join(problems) if problems else "good")
+        if args.auto or not sys.stdin.isatty():
+            console.print(head + (" - dropped" if problems else ""), markup=False)
+            return "delete" if problems else "keep"
+        answer = console.input(head + "  [Enter] keep, d delete, or a new label: ").strip()
+        return "keep" if not answer else "delete" if answer == "d" else answer
+
+    return app.run_record_gestures(source=source, sensor=args.sensor, calibration=calibration,
+                                   slots=slots, folder=args.data, review=review, console=console)
+
+
 def run_train(argv: list[str]) -> int:
     try:
         import torch  # noqa: F401  (only to give a clear message when it is missing)
@@ -57,6 +108,8 @@ def _cross_validate(data: str) -> dict:
 
 
 def dispatch(args, console) -> list[str]:
+    if args.job == "record-gestures":
+        return run_record_gestures(args, console)
     from hmi.recognition.onnx_model import GestureModel
 
     model = GestureModel(args.model)

@@ -185,3 +185,47 @@ def test_leave_one_take_out_cross_validation(dataset):
     assert result["folds"] == 5 and len(result["per_fold"]) == 5
     assert 0.0 <= result["accuracy"] <= 1.0
     assert result["accuracy"] > 0.6  # far above chance (1/3) with a short training
+
+
+def test_guided_recording_session_writes_a_dataset(tmp_path, capsys):
+    folder = tmp_path / "ds"
+    assert main(["record-gestures", "--simulate", "--fast", "--auto", "--sensor", "2",
+                 "--gestures", "nod,shake", "--takes", "3", "--data", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "nod take 1:" in out and "kept" in out
+    data = load_dataset(str(folder))
+    assert data.gestures == ["nod", "shake"] and len([t for t in data.takes if t.label == "nod"]) == 3
+    assert len([t for t in data.takes if t.label == "rest"]) == 2  # rest and activity
+    assert data.channels == ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps",
+                             "gyro_z_dps"]
+
+
+def test_take_quality_checks():
+    from hmi.recognition.recording_session import (
+        consistency_checks,
+        movement_checks,
+        prompt_at,
+        schedule,
+    )
+
+    t = np.arange(0, 3, 0.025)
+    still = np.random.default_rng(0).normal(0, 0.3, (len(t), 3))
+    assert any("too little movement" in p for p in movement_checks(t, still))
+    blip = still.copy()
+    blip[40:44, 0] = 80.0
+    assert any("too short" in p for p in movement_checks(t, blip))
+    fast = still.copy()
+    fast[40:80, 2] = 499.0
+    assert any("clipped" in p for p in movement_checks(t, fast))
+    good = still.copy()
+    good[20:100, 1] = 60 * np.sin(np.linspace(0, np.pi, 80))
+    assert movement_checks(t, good) == []
+    a, b = np.zeros((2, 8)), np.ones((2, 8))
+    feats = {"nod": [a, a + 0.01, a - 0.01, b], "shake": [b + 0.02, b - 0.02, b + 0.01]}
+    checks = consistency_checks(feats)
+    assert checks[("nod", 0)] == []
+    assert "inconsistent with the other takes of this gesture" in checks[("nod", 3)]
+    assert "too similar to shake" in checks[("nod", 3)]
+    slots = schedule(["nod"], 2)
+    assert prompt_at(slots, 0.5).startswith("get ready: nod now (take 1)")
+    assert prompt_at(slots, slots[0].start_s + 0.1).startswith("nod now (take 1)")

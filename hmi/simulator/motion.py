@@ -273,3 +273,16 @@ class ScriptedSegment(MotionScript):
         if not self._lever.any():
             return np.zeros((len(t_s), 3))
         return self.rotation(t_s).apply(self._lever)
+
+
+class Delayed(MotionScript):
+    """A script that starts at ``start_s`` (held at its start pose before)."""
+
+    def __init__(self, script: MotionScript, start_s: float):
+        self.script, self.start_s = script, start_s
+
+    def rotation(self, t_s):
+        return self.script.rotation(np.maximum(np.asarray(t_s, dtype=float) - self.start_s, 0.0))
+
+    def position_m(self, t_s):
+        return self.script.position_m(np.maximum(np.asarray(t_s, dtype=float) - self.start_s, 0.0))

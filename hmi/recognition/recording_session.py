@@ -1,0 +1,128 @@
+"""Guided recording of gesture takes: the schedule, the prompts, and the quality checks.
+
+A session is a fixed schedule (so that prompts and a simulated user agree): for each
+gesture, N takes of ``get ready`` (2 s), ``<gesture> now`` (``perform_s``), ``rest``
+(1.5 s); then rest and daily activity recordings. Each take is cut from the stream,
+trimmed to the movement and checked:
+
+- too short: the movement lasted less than 0.25 s;
+- too little movement: peak angular rate under 15 deg/s;
+- clipped: the gyroscope saturated (or samples were flagged as clipped);
+- inconsistent: its features are further from the gesture's other takes than the takes
+  are from each other (more than 2.5 times their median distance);
+- too similar to another gesture: a take of another gesture is nearer than its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hmi.recognition.features import FeatureSpec, resample, window_features
+
+READY_S = 2.0
+REST_S = 1.5
+MIN_MOVE_S = 0.25
+MIN_PEAK_DPS = 15.0
+SATURATED_DPS = 485.0
+INCONSISTENT_FACTOR = 2.5
+
+
+@dataclass(frozen=True)
+class Slot:
+    kind: str
+    """'take', 'rest' or 'activity'."""
+    label: str
+    index: int
+    start_s: float
+    """When the prompt to perform starts, seconds from the session's start."""
+    duration_s: float
+
+    @property
+    def prompt(self) -> str:
+        if self.kind == "take":
+            return f"{self.label} now (take {self.index + 1})"
+        if self.kind == "rest":
+            return "rest quietly, as you would between gestures"
+        return "go about ordinary activity: look around, talk, shift in the chair"
+
+
+def schedule(gestures: list[str], takes: int, perform_s: float = 3.0, rest_s: float = 20.0,
+             activity_s: float = 30.0) -> list[Slot]:
+    slots, t = [], 0.0
+    for label in gestures:
+        for k in range(takes):
+            t += READY_S
+            slots.append(Slot("take", label, k, t, perform_s))
+            t += perform_s + REST_S
+    t += READY_S
+    slots.append(Slot("rest", "rest", 0, t, rest_s))
+    t += rest_s + READY_S
+    slots.append(Slot("activity", "rest", 1, t, activity_s))
+    return slots
+
+
+def prompt_at(slots: list[Slot], t_s: float) -> str:
+    for slot in slots:
+        if t_s < slot.start_s:
+            left = slot.start_s - t_s
+            return f"get ready: {slot.prompt} in {left:3.1f} s"
+        if t_s < slot.start_s + slot.duration_s:
+            return f"{slot.prompt} ({slot.start_s + slot.duration_s - t_s:3.1f} s)"
+    return "done"
+
+
+@dataclass
+class TakeCheck:
+    problems: list[str]
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
+    rate = np.linalg.norm(gyro_dps, axis=1)
+    problems = []
+    if rate.max() < MIN_PEAK_DPS:
+        problems.append(f"too little movement (peak {rate.max():.0f} deg/s, at least "
+                        f"{MIN_PEAK_DPS:.0f} needed)")
+    else:
+        moving = t_s[rate > 0.25 * rate.max()]
+        if moving[-1] - moving[0] < MIN_MOVE_S:
+            problems.append(f"too short ({moving[-1] - moving[0]:.2f} s of movement)")
+    if np.abs(gyro_dps).max() > SATURATED_DPS:
+        problems.append("clipped: the gyroscope saturated; move less fast")
+    return problems
+
+
+def take_features(t_s: np.ndarray, x: np.ndarray, spec: FeatureSpec) -> np.ndarray:
+    _, u = resample(t_s, x, spec.rate_hz)
+    f = window_features(u, spec)
+    # one scale for the whole take: a channel that barely moves must stay small
+    return (f - f.mean(axis=1, keepdims=True)) / (f.std() + 1e-9)
+
+
+def consistency_checks(features: dict[str, list[np.ndarray]]) -> dict[tuple[str, int], list[str]]:
+    """Per (label, take index): inconsistent with its own gesture, or too close to another."""
+    out: dict[tuple[str, int], list[str]] = {}
+    labels = list(features)
+    for label in labels:
+        own = features[label]
+        for i, f in enumerate(own):
+            problems = []
+            others_own = [np.linalg.norm(f - g) for j, g in enumerate(own) if j != i]
+            if len(own) >= 3:
+                pairwise = [np.linalg.norm(a - b) for j, a in enumerate(own)
+                            for k, b in enumerate(own) if j < k and i not in (j, k)]
+                if pairwise and np.median(others_own) > INCONSISTENT_FACTOR * np.median(pairwise):
+                    problems.append("inconsistent with the other takes of this gesture")
+            for other in labels:
+                if other == label or not others_own:
+                    continue
+                nearest_other = min(np.linalg.norm(f - g) for g in features[other])
+                if nearest_other < min(others_own):
+                    problems.append(f"too similar to {other}")
+            out[(label, i)] = problems
+    return out
