@@ -24,7 +24,7 @@ import numpy as np
 from ahrs.filters import Madgwick
 from scipy.spatial.transform import Rotation
 
-from hmi import app
+from hmi import sessions
 from hmi.calibration.apply import StreamCalibrator
 from hmi.calibration.calibration_file import WispCalibration
 from hmi.fusion.orientation import FusionSettings, OrientationEstimator
@@ -37,7 +37,7 @@ RATE = 40.0
 
 def calibrate(seed: int, sid: int) -> WispCalibration:
     """On the simulated rigs, with 9 pendulum runs."""
-    return app.calibrate_simulated_wisp(seed, sid, pendulum_orientations=range(0, 18, 2))
+    return sessions.calibrate_simulated_wisp(seed, sid, pendulum_orientations=range(0, 18, 2))
 
 
 def session(seed, sid, cal, motion, seconds, run):

@@ -133,9 +133,9 @@ def dispatch(args, console=None) -> list[str]:
         if args.source:
             if args.sensor is None:
                 raise CalibrationError("live calibration needs --sensor ID (hmi demo shows the ids)")
-            from hmi import app
+            from hmi import sessions
 
-            recording = app.run_calibrate_mag_live(
+            recording = sessions.run_calibrate_mag_live(
                 url=args.source, sensor=args.sensor, seconds=args.seconds,
                 csv_out=os.path.splitext(args.out)[0] + ".mag-rotation.csv", console=console)
         elif recording is None:

@@ -56,7 +56,7 @@ def add_recording_parser(sub) -> None:
 
 
 def run_record_gestures(args, console) -> list[str]:
-    from hmi import app
+    from hmi import sessions
     from hmi.calibration import calibration_file as cf
     from hmi.io.sources import source_for_url
     from hmi.recognition.recording_session import schedule
@@ -66,23 +66,25 @@ def run_record_gestures(args, console) -> list[str]:
         raise HmiError("--gestures names the gestures to record (rest is recorded anyway)")
     slots = schedule(gestures, args.takes)
     if args.simulate:
-        source = app.simulated_recording_source(seed=args.seed, sensor=args.sensor, slots=slots,
+        source = sessions.simulated_recording_source(seed=args.seed, sensor=args.sensor, slots=slots,
                                                 realtime=not args.fast)
-        calibration = cf.load(args.cal) if args.cal else app.calibrate_simulated_wisp(args.seed, args.sensor)
+        calibration = cf.load(args.cal) if args.cal else sessions.calibrate_simulated_wisp(args.seed, args.sensor)
     else:
         if not args.source or not args.cal:
             raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
         source, calibration = source_for_url(args.source), cf.load(args.cal)
 
-    def review(label, index, problems):
-        head = f"{label} take {index + 1}: " + ("; ".join(problems) if problems else "good")
+    def review(label, index, faults, warnings):
+        head = f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
         if args.auto or not sys.stdin.isatty():
-            console.print(head + (" - dropped" if problems else ""), markup=False)
-            return "delete" if problems else "keep"
+            # unattended: drop what cannot be used, keep (and say) what only looks odd
+            console.print(head + (" - dropped" if faults else " - kept" if warnings else ""),
+                          markup=False)
+            return "delete" if faults else "keep"
         answer = console.input(head + "  [Enter] keep, d delete, or a new label: ").strip()
         return "keep" if not answer else "delete" if answer == "d" else answer
 
-    return app.run_record_gestures(source=source, sensor=args.sensor, calibration=calibration,
+    return sessions.run_record_gestures(source=source, sensor=args.sensor, calibration=calibration,
                                    slots=slots, folder=args.data, review=review, console=console)
 
 

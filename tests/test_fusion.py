@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hmi import app
+from hmi import sessions
 from hmi.calibration.apply import CalibratedBlock, StreamCalibrator
 from hmi.cli import main
 from hmi.fusion.body import (
@@ -38,7 +38,7 @@ SEED, SID = 2, 5
 
 @pytest.fixture(scope="module")
 def calibration():
-    return app.calibrate_simulated_wisp(SEED, SID)
+    return sessions.calibrate_simulated_wisp(SEED, SID)
 
 
 def simulate(calibration, motion, seconds, run=0, sid=SID):
@@ -149,7 +149,7 @@ class _Forearm(MotionScript):
 
 
 def test_elbow_flexion_from_two_sensors(calibration):
-    other = app.calibrate_simulated_wisp(SEED, SID + 1)
+    other = sessions.calibrate_simulated_wisp(SEED, SID + 1)
     hanging = Rotation.from_euler("Y", 90, degrees=True)  # segment X pointing down
     upper_mount = Rotation.from_rotvec([0.2, 0.5, -0.3]).as_matrix()
     fore_mount = Rotation.from_rotvec([-0.6, 0.1, 0.4]).as_matrix()

@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from hmi import app
+from hmi import sessions
 from hmi.calibration.apply import StreamCalibrator
 from hmi.io.atomic_file import atomic_write
 from hmi.io.samples import SampleBlock
@@ -24,7 +24,7 @@ class SimulatedRecorder:
 
     def __init__(self, seed: int, sensor: int = 1):
         self.seed, self.sensor = seed, sensor
-        self.calibration = app.calibrate_simulated_wisp(seed, sensor)
+        self.calibration = sessions.calibrate_simulated_wisp(seed, sensor)
         self._run = 0
 
     def record(self, motion, seconds: float):

@@ -10,7 +10,8 @@ trimmed to the movement and checked:
 - clipped: the gyroscope saturated (or samples were flagged as clipped);
 - inconsistent: its features are further from the gesture's other takes than the takes
   are from each other (more than 2.5 times their median distance);
-- too similar to another gesture: a take of another gesture is nearer than its own.
+- too similar to another gesture: a take of another gesture is clearly nearer than any
+  of its own (closer than 0.8 times its nearest own).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ MIN_MOVE_S = 0.25
 MIN_PEAK_DPS = 15.0
 SATURATED_DPS = 485.0
 INCONSISTENT_FACTOR = 2.5
+SIMILAR_MARGIN = 0.8
 
 
 @dataclass(frozen=True)
@@ -122,7 +124,7 @@ def consistency_checks(features: dict[str, list[np.ndarray]]) -> dict[tuple[str,
                 if other == label or not others_own:
                     continue
                 nearest_other = min(np.linalg.norm(f - g) for g in features[other])
-                if nearest_other < min(others_own):
+                if nearest_other < SIMILAR_MARGIN * min(others_own):
                     problems.append(f"too similar to {other}")
             out[(label, i)] = problems
     return out
