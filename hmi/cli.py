@@ -108,12 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
 
-    from hmi import cli_calibrate, cli_fusion, cli_recognition
+    from hmi import cli_calibrate, cli_fusion, cli_profiles, cli_recognition
 
     cli_calibrate.add_parsers(sub)
     cli_fusion.add_parsers(sub)
     cli_recognition.add_parsers(sub)
     cli_recognition.add_recording_parser(sub)
+    cli_profiles.add_parsers(sub)
 
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
@@ -176,6 +177,11 @@ def _dispatch(args, console: Console) -> int:
         from hmi.cli_calibrate import dispatch
 
         for line in dispatch(args, console):
+            console.print(line, highlight=False, markup=False)
+    elif args.job == "profile":
+        from hmi.cli_profiles import dispatch
+
+        for line in dispatch(args):
             console.print(line, highlight=False, markup=False)
     elif args.job in ("evaluate", "recognize", "record-gestures"):
         from hmi.cli_recognition import dispatch

@@ -1,0 +1,1 @@
+"""Profiles: the caregiver's settings for one user (docs/profiles.md)."""

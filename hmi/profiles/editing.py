@@ -1,0 +1,83 @@
+"""Changing and comparing profiles from the terminal, keeping hand-written comments."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+
+import tomlkit
+
+from hmi.io.atomic_file import atomic_write
+from hmi.profiles.schema import SECTIONS, ProfileError, load, validate
+
+_STEP = re.compile(r"^([a-z_]+)(?:\[(\d+)\])?$")
+
+
+def flatten(profile: dict, prefix: str = "") -> dict[str, object]:
+    out = {}
+    for key, value in profile.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            for i, item in enumerate(value):
+                out.update(flatten(item, f"{name}[{i}]."))
+        else:
+            out[name] = value
+    return out
+
+
+def show(path: str) -> list[str]:
+    """Every setting in force, defaults included (marked)."""
+    with open(path, encoding="utf-8") as fh:
+        given = flatten(tomllib.loads(fh.read()))
+    return [f"{k} = {tomlkit.item(v).as_string()}" + ("" if k in given else "   # default")
+            for k, v in flatten(load(path)).items()]
+
+
+def diff(a: str, b: str) -> list[str]:
+    fa, fb = flatten(load(a)), flatten(load(b))
+    lines = []
+    for key in sorted(set(fa) | set(fb)):
+        if fa.get(key, "<absent>") != fb.get(key, "<absent>"):
+            lines.append(f"{key}: {fa.get(key, '<absent>')!r} -> {fb.get(key, '<absent>')!r}")
+    return lines or ["the two profiles are the same (defaults included)"]
+
+
+def _parse_value(text: str):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string
+
+
+def set_value(path: str, dotted: str, value_text: str) -> list[str]:
+    """Set one field (e.g. pointer.gain_px_per_deg, bindings[0].key); the file keeps its
+    comments and layout, and is only replaced if the result is a valid profile."""
+    load(path)  # the file must be valid to begin with
+    with open(path, encoding="utf-8") as fh:
+        doc = tomlkit.parse(fh.read())
+    steps = dotted.split(".")
+    node = doc
+    for i, step in enumerate(steps[:-1]):
+        m = _STEP.match(step)
+        if not m or m.group(1) not in SECTIONS:
+            raise ProfileError(f"{dotted}: {step!r} is not a section; sections: "
+                               f"{', '.join(s for s in SECTIONS if s)}")
+        name, index = m.group(1), m.group(2)
+        if index is not None:
+            items = node.get(name)
+            if items is None or int(index) >= len(items):
+                raise ProfileError(f"{dotted}: there is no {name}[{index}] in {path}")
+            node = items[int(index)]
+        else:
+            if name not in node:
+                node[name] = tomlkit.table()
+            node = node[name]
+    value = _parse_value(value_text)
+    old = node.get(steps[-1], "<default>")
+    node[steps[-1]] = value
+    text = tomlkit.dumps(doc)
+    validate(tomllib.loads(text), text, path)  # raises before anything is written
+    atomic_write(path, [text])
+    return [f"{dotted}: {old!r} -> {value!r} in {path}"]
