@@ -45,21 +45,12 @@ def dispatch(args, console) -> list[str]:
         return fuse_csv(args.input, args.out, cal_path=args.cal, sensor=args.sensor,
                         rate_hz=args.rate, use_mag=not args.no_mag, site=args.site)
     from hmi import sessions
-    from hmi.calibration import calibration_file as cf
-    from hmi.errors import HmiError
     from hmi.fusion.rom import protocol
-    from hmi.io.sources import source_for_url
 
     site = BodySite.named(args.site)
-    if args.simulate:
-        source, _ = sessions.simulated_rom_source(seed=args.seed, sensor=args.sensor, site=site,
-                                             phases=protocol(site.angle_names),
-                                             reach_deg=(50.0, 35.0, 25.0),
-                                             realtime=not args.fast)
-        calibration = cf.load(args.cal) if args.cal else sessions.calibrate_simulated_wisp(args.seed, args.sensor)
-    else:
-        if not args.source or not args.cal:
-            raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
-        source, calibration = source_for_url(args.source), cf.load(args.cal)
+    source, calibration = sessions.session_source_and_calibration(
+        args, lambda: sessions.simulated_rom_source(
+            seed=args.seed, sensor=args.sensor, site=site, phases=protocol(site.angle_names),
+            reach_deg=(50.0, 35.0, 25.0), realtime=not args.fast)[0])
     return sessions.run_rom(source=source, sensor=args.sensor, site_name=args.site,
-                       calibration=calibration, user=args.user, console=console)
+                            calibration=calibration, user=args.user, console=console)

@@ -57,22 +57,15 @@ def add_recording_parser(sub) -> None:
 
 def run_record_gestures(args, console) -> list[str]:
     from hmi import sessions
-    from hmi.calibration import calibration_file as cf
-    from hmi.io.sources import source_for_url
     from hmi.recognition.recording_session import schedule
 
     gestures = [g.strip() for g in args.gestures.split(",") if g.strip()]
     if not gestures or "rest" in gestures:
         raise HmiError("--gestures names the gestures to record (rest is recorded anyway)")
     slots = schedule(gestures, args.takes)
-    if args.simulate:
-        source = sessions.simulated_recording_source(seed=args.seed, sensor=args.sensor, slots=slots,
-                                                realtime=not args.fast)
-        calibration = cf.load(args.cal) if args.cal else sessions.calibrate_simulated_wisp(args.seed, args.sensor)
-    else:
-        if not args.source or not args.cal:
-            raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
-        source, calibration = source_for_url(args.source), cf.load(args.cal)
+    source, calibration = sessions.session_source_and_calibration(
+        args, lambda: sessions.simulated_recording_source(
+            seed=args.seed, sensor=args.sensor, slots=slots, realtime=not args.fast))
 
     def review(label, index, faults, warnings):
         head = f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
@@ -89,9 +82,10 @@ def run_record_gestures(args, console) -> list[str]:
 
 
 def run_train(argv: list[str]) -> int:
-    try:
-        import torch  # noqa: F401  (only to give a clear message when it is missing)
-    except ImportError:
+    import importlib.util
+
+    # looked up, not imported: the runtime never imports torch
+    if importlib.util.find_spec("torch") is None:
         print("hmi train: PyTorch is not installed: pip install 'wisp-hmi[training]' (CPU: "
               "torch==2.13.0)", file=sys.stderr)
         return 2

@@ -249,3 +249,17 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
     if dropped:
         lines += ["not kept (record them again with --gestures LABEL --takes N):", *dropped]
     return lines
+
+
+def session_source_and_calibration(args, simulated):
+    """The source and the sensor's calibration for a guided session: with --simulate, the
+    simulated user (``simulated()`` builds the source) and the simulated WISP calibrated on
+    the simulated rigs (or --cal); otherwise --source and --cal, both required."""
+    from hmi.calibration import calibration_file as cf
+
+    if args.simulate:
+        calibration = cf.load(args.cal) if args.cal else calibrate_simulated_wisp(args.seed, args.sensor)
+        return simulated(), calibration
+    if not args.source or not args.cal:
+        raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
+    return source_for_url(args.source), cf.load(args.cal)
