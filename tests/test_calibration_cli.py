@@ -286,3 +286,31 @@ def test_magnetometer_from_the_hand_rig_without_feedback(rig_files, tmp_path, ca
     code, out, _ = run(capsys, "calibrate", "mag", tmp_path / "h.csv", "--method", "minmax",
                        "--out", tmp_path / "m.json")
     assert code == 0 and "min/max (paper)" in out
+
+
+def test_an_outside_magnetometer_recording_calibrates_as_accurately(tmp_path, capsys):
+    """25 Hz, its own hard and soft iron, a 48 uT field dipping 65 degrees, tumbling."""
+    rng = np.random.default_rng(11)
+    t = np.arange(0, 60, 0.04)
+    turns = Rotation.from_rotvec(np.cumsum(rng.normal(0, 0.08, (len(t), 3)), axis=0))
+    field = 48.0 * np.array([np.cos(np.radians(65)), 0, -np.sin(np.radians(65))])
+    truth = turns.inv().apply(field)
+    soft = np.array([[9.5, 0.4, -0.2], [0.4, 10.6, 0.3], [-0.2, 0.3, 9.9]])  # counts per uT
+    hard = np.array([2150.0, 1930.0, 2075.0])
+    counts = np.rint(hard + truth @ soft.T + rng.normal(0, 1.2, truth.shape))
+    header = ["t_s", "mag_y", "mag_x", "mag_z", "note"]
+    rows = [[f"{a + 500:.3f}", int(c[1]), int(c[0]), int(c[2]), "x"] for a, c in zip(t, counts)]
+    path = tmp_path / "mag.csv"
+    write_csv(path, header, rows)
+    out = tmp_path / "cal.json"
+    code, text, err = run(capsys, "calibrate", "mag", path, "--out", out)
+    assert code == 0, err
+    assert "ellipsoid" in text
+    stored = json.loads(out.read_text())["magnetometer"]
+    m = (counts - np.array(stored["bias_counts"])) @ np.array(stored["matrix"]).T
+    assert np.abs(np.linalg.norm(m, axis=1) - 1).mean() < 0.01
+    # directions right up to one constant rotation (without --align the frame is the chip's)
+    u, _, vt = np.linalg.svd((truth / 48.0).T @ m)
+    best = m @ (u @ vt).T
+    angle = np.degrees(np.arccos(np.clip(np.sum(best * truth / 48.0, 1) / np.linalg.norm(best, axis=1), -1, 1)))
+    assert angle.mean() < 0.5
