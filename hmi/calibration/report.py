@@ -21,6 +21,7 @@ from hmi.calibration.magnetometer import GimbalReference, GimbalRun
 from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError
 from hmi.io.atomic_file import atomic_write
+from hmi.io.figures import pyplot, save
 
 PAPER_TABLE_1 = {
     "Acc. mean error (m/s²)": (0.013, 0.016, 0.011, 0.010),
@@ -64,11 +65,7 @@ def write_report(args) -> list[str]:
     cal = cf.load(args.cal)
     os.makedirs(args.out, exist_ok=True)
     rows, lines, figures = [], [], []
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     if args.accel:
         acc = cal.require("accelerometer", args.cal, "hmi calibrate accel")
         rec = read_recording(args.accel, args.sensor)
@@ -127,9 +124,5 @@ def write_report(args) -> list[str]:
 
 
 def _save(fig, folder: str, name: str) -> str:
-    fig.tight_layout()
-    fig.savefig(os.path.join(folder, name), dpi=90)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
+    save(fig, os.path.join(folder, name))
     return name

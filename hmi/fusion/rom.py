@@ -16,6 +16,7 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from hmi.io.atomic_file import atomic_write
+from hmi.io.figures import pyplot, save
 
 
 @dataclass(frozen=True)
@@ -91,12 +92,7 @@ def save_rom(folder: str, site: str, ranges: list[AxisRange], alignment: dict,
                                     "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
                                     "axes": [asdict(r) for r in ranges],
                                     "alignment": alignment}, indent=2) + "\n"])
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(10, 4))
+    fig, ax = pyplot().subplots(figsize=(10, 4))
     for i, name in enumerate(names):
         ax.plot(t_s - t_s[0], angles_deg[:, i], label=name)
     for r in ranges:
@@ -104,8 +100,4 @@ def save_rom(folder: str, site: str, ranges: list[AxisRange], alignment: dict,
         ax.axhline(r.comfortable_min_deg, ls=":", lw=0.8, color="gray")
     ax.set(xlabel="s", ylabel="degrees from neutral", title=f"range of motion: {site}")
     ax.legend()
-    fig.tight_layout()
-    png = path.replace(".json", ".png")
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
-    return path, png
+    return path, save(fig, path.replace(".json", ".png"))

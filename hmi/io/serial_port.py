@@ -114,18 +114,14 @@ class SerialReader:
 
     def _run(self) -> None:
         port = self._port
-        last_error = ""
         while not self._stop.is_set():
             if port is None:
                 try:
                     port = open_port(self.url, self._baudrate)
-                except SourceError as exc:
-                    if str(exc) != last_error:
-                        last_error = str(exc)
+                except SourceError:  # still unplugged: try again shortly
                     self._stop.wait(self._retry_every_s)
                     continue
                 self._port = port
-                last_error = ""
                 self._on_reconnect()
                 self._queue.put(LinkEvent("connected", self._clock(), self.url))
             try:

@@ -14,6 +14,7 @@ import os
 
 import numpy as np
 
+from hmi.io.figures import pyplot, save
 from hmi.recognition.dataset import REST, GestureDataset
 from hmi.recognition.features import resample, select_channels, window_features
 from hmi.recognition.onnx_model import GestureModel
@@ -84,11 +85,7 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
 
 
 def plot_confusion(result: dict, folder: str) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     labels, confusion = result["labels"], np.array(result["confusion"])
     fig, ax = plt.subplots(figsize=(1 + 0.5 * len(labels), 1 + 0.5 * len(labels)))
     ax.imshow(confusion, cmap="Blues")
@@ -99,20 +96,11 @@ def plot_confusion(result: dict, folder: str) -> str:
             if confusion[i, j]:
                 ax.text(j, i, int(confusion[i, j]), ha="center", va="center", fontsize=8)
     ax.set(xlabel="recognised", ylabel="performed", title="confusion (takes)")
-    fig.tight_layout()
-    os.makedirs(folder, exist_ok=True)
-    path = os.path.join(folder, "confusion.png")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save(fig, os.path.join(folder, "confusion.png"))
 
 
 def plot_per_class(result: dict, folder: str) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     labels = result["labels"]
     precision = [result["per_class"][lab]["precision"] for lab in labels]
     recall = [result["per_class"][lab]["recall"] for lab in labels]
@@ -123,9 +111,4 @@ def plot_per_class(result: dict, folder: str) -> str:
     ax.set_xticks(pos, labels, rotation=45)
     ax.set(ylim=(0, 1.05), title="per-class precision and recall (takes)")
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    os.makedirs(folder, exist_ok=True)
-    path = os.path.join(folder, "per_class.png")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save(fig, os.path.join(folder, "per_class.png"))

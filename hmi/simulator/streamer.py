@@ -34,8 +34,6 @@ class RealTimeStreamer:
         self._unplug_requests: list[tuple[float, bool]] = []
         self._lock = threading.Lock()
         self.frames_sent = 0
-        self.bytes_written = 0
-        self.replugged = threading.Event()
         self.replugged_at_s: float | None = None
         """Host time at which the port re-appeared after the last unplug."""
         self._drop_until = float("-inf")
@@ -69,9 +67,7 @@ class RealTimeStreamer:
                 plugged_again_at = self._service_unplug(plugged_again_at, stop)
                 # a USB device sends nothing until the host has the port open again
                 if plugged_again_at is None and chunk and due >= self._drop_until:
-                    sent = self.port.write(chunk)
-                    self.bytes_written += sent
-                    written[i] = sent == len(chunk)
+                    written[i] = self.port.write(chunk) == len(chunk)
                 else:
                     written[i] = False
             frames_done += n
@@ -88,7 +84,6 @@ class RealTimeStreamer:
             self.replugged_at_s = self._clock()
             self.port.wait_for_reader(stop)
             self._drop_until = self._clock()
-            self.replugged.set()
             return None
         with self._lock:
             request = self._unplug_requests.pop(0) if self._unplug_requests else None

@@ -19,8 +19,7 @@ class SimulatedSource:
     """Simulated WISPs -> their USB bytes -> the decoder, without any port in between."""
 
     def __init__(self, system: WispSystem, *, seconds: float | None = None,
-                 realtime: bool = True, clock: Callable[[], float] = time.monotonic,
-                 keep_steps: bool = False):
+                 realtime: bool = True, clock: Callable[[], float] = time.monotonic):
         self.description = f"sim:{system.settings.n_wisps} WISPs, seed {system.settings.seed}"
         self.system = system
         self._decoder = StreamDecoder()
@@ -29,8 +28,6 @@ class SimulatedSource:
         self._realtime = realtime
         self._clock = clock
         self._pacer: Pacer | None = None
-        self.steps: list | None = [] if keep_steps else None
-        """With keep_steps, every simulation step so far with its ground truth."""
 
     @classmethod
     def from_url(cls, url: str, *, realtime: bool, clock) -> "SimulatedSource":
@@ -61,8 +58,6 @@ class SimulatedSource:
         if not self._pacer.wait_for(due, timeout_s):
             return StreamBatch()
         step = self.system.step(n)
-        if self.steps is not None:
-            self.steps.append(step)
         self._done += n
         return self._decoder.feed(step.data, self._pacer.now())
 
