@@ -57,7 +57,7 @@ def _stop_on_sigterm(stop: threading.Event):
 def stream(source: Source, *, console: Console, title: str, seconds: float | None = None,
            sinks: list[Callable] = (), clock: Callable[[], float] = time.monotonic,
            stop: threading.Event | None = None, view: bool = True,
-           render: Callable | None = None) -> StreamResult:
+           render: Callable | None = None, poll_s: float = _POLL_S) -> StreamResult:
     """Open source, poll it until done, show the live view; sinks get (batch, now_s).
     ``render(now_s)``, when given, draws the view instead of the per-sensor table."""
     stop = stop or threading.Event()
@@ -74,7 +74,7 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
             while not stop.is_set() and not source.finished:
                 if seconds is not None and clock() - t0 >= seconds:
                     break
-                batch = source.poll(_POLL_S)
+                batch = source.poll(poll_s)
                 now = clock()
                 monitor.update(batch, now)
                 for sink in sinks:

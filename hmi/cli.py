@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"wisp-hmi {__version__}")
     sub = parser.add_subparsers(dest="job", metavar="JOB", required=True)
 
-    p = sub.add_parser("demo", help="see it work: simulated WISPs through the real reader",
+    p = sub.add_parser("monitor", help="watch simulated WISPs stream through the real reader",
                        description="Starts a simulated base station with WISPs on a "
                        "pseudo-terminal, reads it with the same reader a real port uses, and "
                        "shows every sensor's packet rate, counts and losses live.")
@@ -108,8 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("ports", help="list the serial ports of this computer",
                    description="Lists serial ports, to find the base station's.")
 
-    from hmi import cli_calibrate, cli_fusion, cli_profiles, cli_recognition
+    from hmi import cli_calibrate, cli_fusion, cli_live, cli_profiles, cli_recognition
 
+    cli_live.add_parsers(sub, _add_sim_options)
     cli_calibrate.add_parsers(sub)
     cli_fusion.add_parsers(sub)
     cli_recognition.add_parsers(sub)
@@ -144,11 +145,15 @@ def _dispatch(args, console: Console) -> int:
     from hmi import app
     from hmi.simulator.system import SimulationSettings
 
-    if args.job == "demo":
+    if args.job in ("run", "demo"):
+        from hmi.cli_live import dispatch
+
+        return dispatch(args, console)
+    if args.job == "monitor":
         app.run_demo(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
                      packet_loss=args.loss, byte_error_rate=args.corrupt,
                      record_path=args.record, console=console)
-    elif args.job == "simulate":
+    if args.job == "simulate":
         settings = SimulationSettings(n_wisps=args.wisps, seed=args.seed,
                                       packet_loss=args.loss, byte_error_rate=args.corrupt)
         if args.out:

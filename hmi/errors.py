@@ -27,3 +27,11 @@ class SimulationError(HmiError):
 
 class CalibrationError(HmiError):
     """A calibration cannot be fitted, stored or applied; the message says why and what to do."""
+
+
+class ActionError(HmiError):
+    """A binding, key name or pointer setting cannot be acted on."""
+
+
+class OutputError(HmiError):
+    """An output backend cannot send input; the message says how to make it work."""

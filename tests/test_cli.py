@@ -146,7 +146,7 @@ def test_record_default_path_is_in_the_users_folder(tmp_path, capsys, monkeypatc
 
 def test_demo_runs_and_shows_every_sensor(tmp_path):
     log = tmp_path / "demo.wlog"
-    proc = subprocess.run([sys.executable, "-m", "hmi", "demo", "--seconds", "3", "--wisps",
+    proc = subprocess.run([sys.executable, "-m", "hmi", "monitor", "--seconds", "3", "--wisps",
                            "4", "--record", str(log)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "4 WISPs" in proc.stdout
@@ -156,7 +156,7 @@ def test_demo_runs_and_shows_every_sensor(tmp_path):
 
 
 def test_every_job_has_help(capsys):
-    for job in ("demo", "simulate", "record", "replay", "export", "ports", "paths"):
+    for job in ("demo", "run", "monitor", "simulate", "record", "replay", "export", "ports", "paths"):
         with pytest.raises(SystemExit) as exit_info:
             main([job, "--help"])
         assert exit_info.value.code == 0

@@ -17,7 +17,7 @@ from hmi.errors import HmiError
 SCHEMA_VERSION = 1
 SITES = ("head", "shoulder", "wrist", "forearm", "upper_arm", "foot", "sensor")
 ACTIONS = ("key", "hold", "chord", "text", "click", "double_click", "drag_toggle", "scroll",
-           "mode", "pause")
+           "mode", "pause", "precision", "recenter")
 BUTTONS = ("left", "right", "middle")
 MODES = ("pointer", "keys", "paused")
 
@@ -63,6 +63,10 @@ SECTIONS: dict[str, dict[str, Field]] = {
         "mode": Field(str, default="pointer", choices=MODES, help="for mode: which mode"),
         "hold_s": Field(float, default=0.5, low=0.05, high=10.0, help="for hold: how long"),
         "min_confidence": Field(float, default=0.7, low=0.0, high=1.0),
+        "min_peak_dps": Field(float, default=0.0, low=0.0, high=1000.0,
+                              help="ignore smaller performances (peak angular rate)"),
+        "in_mode": Field(str, default="any", choices=("any", "pointer", "keys"),
+                         help="the mode this binding works in"),
         "cooldown_s": Field(float, default=1.0, low=0.0, high=60.0),
         "confirm": Field(bool, default=False, help="needs the confirming gesture first"),
     },
@@ -73,6 +77,7 @@ SECTIONS: dict[str, dict[str, Field]] = {
         "acceleration": Field(float, default=1.3, low=1.0, high=3.0, help="speed-curve exponent"),
         "dead_zone_dps": Field(float, default=2.0, low=0.0, high=30.0),
         "joystick_dead_zone_deg": Field(float, default=3.0, low=0.0, high=30.0),
+        "joystick_px_per_s_per_deg": Field(float, default=60.0, low=1.0, high=2000.0),
         "max_speed_px_per_s": Field(float, default=1500.0, low=10.0, high=20000.0),
         "smoothing_min_cutoff_hz": Field(float, default=1.0, low=0.05, high=20.0, help="1-euro filter"),
         "smoothing_beta": Field(float, default=0.02, low=0.0, high=10.0, help="1-euro filter"),
@@ -95,6 +100,7 @@ SECTIONS: dict[str, dict[str, Field]] = {
     "safety": {
         "pause_gesture": Field(str, default="", help="a gesture that pauses and resumes"),
         "confirm_gesture": Field(str, default="", help="the gesture that confirms risky actions"),
+        "confirm_window_s": Field(float, default=4.0, low=0.5, high=30.0),
         "pause_hotkey": Field(str, default="ctrl+alt+p"),
         "emergency_hotkey": Field(str, default="ctrl+alt+escape"),
         "max_hold_s": Field(float, default=10.0, low=0.1, high=300.0),

@@ -1,0 +1,63 @@
+"""Bindings as the engine reads them: one frozen object per ``[[bindings]]`` table, with
+key names parsed and the risky ones marked (they need the confirming gesture)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hmi.actions.keys import parse_combo, strokes_for_text
+from hmi.errors import ActionError
+
+
+@dataclass(frozen=True)
+class Binding:
+    index: int
+    gesture: str
+    action: str
+    keys: tuple[str, ...] = ()
+    """For key, hold and chord: the keys pressed together, in order."""
+    text: str = ""
+    button: str = "left"
+    scroll_steps: int = 3
+    mode: str = "pointer"
+    hold_s: float = 0.5
+    min_confidence: float = 0.7
+    min_peak_dps: float = 0.0
+    cooldown_s: float = 1.0
+    confirm: bool = False
+    in_mode: str = "any"
+
+    @property
+    def label(self) -> str:
+        what = {"key": "+".join(self.keys), "hold": "+".join(self.keys),
+                "chord": "+".join(self.keys), "text": repr(self.text), "mode": self.mode,
+                "scroll": f"{self.scroll_steps:+d}"}.get(self.action, self.button)
+        return f"{self.action} {what}" if self.action not in ("pause", "precision", "recenter") \
+            else self.action
+
+
+def bindings_from_profile(profile: dict) -> list[Binding]:
+    safety = profile["safety"]
+    risky = {tuple(parse_combo(k)) for k in safety["risky_keys"]}
+    out = []
+    for i, b in enumerate(profile["bindings"]):
+        keys: tuple[str, ...] = ()
+        if b["action"] in ("key", "hold"):
+            keys = parse_combo(b["key"])
+        elif b["action"] == "chord":
+            keys = tuple(k for name in b["keys"] for k in parse_combo(name))
+        elif b["action"] == "text":
+            strokes_for_text(b["text"])  # refuses what cannot be typed, now
+        confirm = b["confirm"] or (keys in risky)
+        if confirm and not safety["confirm_gesture"]:
+            raise ActionError(f"bindings[{i}] ({b['gesture']} -> {b['action']}) needs confirming "
+                              "(confirm = true or a risky key): set [safety] confirm_gesture")
+        if b["gesture"] == safety["pause_gesture"]:
+            raise ActionError(f"bindings[{i}]: {b['gesture']!r} is the pause gesture ([safety] "
+                              "pause_gesture); bind another gesture")
+        out.append(Binding(index=i, gesture=b["gesture"], action=b["action"], keys=keys,
+                           text=b["text"], button=b["button"], scroll_steps=b["scroll_steps"],
+                           mode=b["mode"], hold_s=b["hold_s"], min_confidence=b["min_confidence"],
+                           min_peak_dps=b["min_peak_dps"], cooldown_s=b["cooldown_s"],
+                           confirm=confirm, in_mode=b["in_mode"]))
+    return out

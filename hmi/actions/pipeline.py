@@ -1,0 +1,187 @@
+"""The live pipeline, one synchronous tick per batch of samples:
+
+    samples -> calibration -> fusion -> angles -> recogniser -> action engine -> safe output
+                                            \\-> pointer ------------------/
+
+Built by the composition root (hmi/live.py) with every stage passed in; the only
+concurrency is the reader's worker at the input edge. Within a block, pointer samples and
+gesture events are taken in stream-time order, so a replay of a recording gives exactly
+the actions the live run gave. Watchdogs: a sensor that the profile uses sends nothing for
+``dropout_s`` (host time, :meth:`tick`) or its stream has a gap that long (stream time):
+everything held is released. A battery below ``low_battery_v``: released and paused.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from hmi.actions.engine import ActionEngine
+from hmi.actions.pointer import PointerControl
+from hmi.calibration.apply import StreamCalibrator
+from hmi.fusion.body import AngleStage
+from hmi.fusion.orientation import FusionStage
+from hmi.io.samples import StreamBatch
+from hmi.recognition.postprocess import REST
+from hmi.recognition.recognizer import StreamRecognizer
+
+RECOGNISER_CHANNELS = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2",
+                       "gyro_x_dps", "gyro_y_dps", "gyro_z_dps"]
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    model_sensor: int
+    pointer_sensor: int | None
+    sensors: tuple[int, ...]
+    dropout_s: float = 0.2
+    low_battery_v: float = 3.45
+    freeze_probability: float = 0.35
+    """The pointer stops while the recogniser gives a gesture at least this probability."""
+    rewind_s: float = 0.5
+    """On a gesture, the pointer goes back to where it was this long before the first
+    window that saw the gesture coming."""
+    freeze_during_gestures: bool = True
+    max_freeze_s: float = 2.5
+
+
+class LivePipeline:
+    def __init__(self, *, settings: PipelineSettings, calibrator: StreamCalibrator,
+                 fusion: FusionStage, angles: AngleStage, recognizer: StreamRecognizer | None,
+                 pointer: PointerControl | None, engine: ActionEngine,
+                 report: Callable[[dict], None], mark: Callable[[float], None] = lambda _h: None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.settings = settings
+        self.calibrator, self.fusion, self.angles = calibrator, fusion, angles
+        self.recognizer, self.pointer, self.engine = recognizer, pointer, engine
+        self._report, self._mark, self._clock = report, mark, clock
+        self._last_host: dict[int, float] = {}
+        self._last_t: dict[int, float] = {}
+        self._dropped_out: set[int] = set()
+        self._low_battery = False
+        self._peaks: deque[tuple[float, float]] = deque(maxlen=200)
+        self._activity_since: float | None = None
+        self._after_event = False
+        self._n_probs = 0
+
+    @property
+    def watched(self) -> set[int]:
+        s = self.settings
+        return {s.model_sensor} | ({s.pointer_sensor} if s.pointer_sensor is not None else set())
+
+    def process(self, batch: StreamBatch) -> None:
+        for gap in batch.gaps:
+            if gap.sensor_id in self.watched and gap.duration_s >= self.settings.dropout_s:
+                self._dropout(gap.sensor_id, f"sensor {gap.sensor_id} lost "
+                              f"{gap.duration_s * 1000:.0f} ms of data")
+        for block in batch.blocks:
+            sid = block.sensor_id
+            if sid not in self.settings.sensors or not len(block):
+                continue
+            self._mark(float(block.host_t_s[-1]))
+            self._last_host[sid] = self._clock()
+            last = self._last_t.get(sid)
+            if last is not None and sid in self.watched and \
+                    block.t_s[0] - last >= self.settings.dropout_s:
+                self._dropout(sid, f"sensor {sid} sent nothing for "
+                              f"{(block.t_s[0] - last) * 1000:.0f} ms")
+            self._last_t[sid] = float(block.t_s[-1])
+            if sid in self._dropped_out:
+                self._dropped_out.discard(sid)
+                self._report({"kind": "safety", "t_s": float(block.t_s[0]),
+                              "what": f"sensor {sid} is back", "why": "data again"})
+            self._battery(block)
+            self._block(block)
+        self._mark(float("nan"))
+
+    def _battery(self, block) -> None:
+        low = float(np.min(block.battery_v)) < self.settings.low_battery_v
+        if low and not self._low_battery and block.sensor_id in self.watched:
+            self._low_battery = True
+            t = float(block.t_s[-1])
+            self.engine.release_all(f"low battery on sensor {block.sensor_id}", t)
+            self.engine.pause(t, f"low battery on sensor {block.sensor_id} "
+                              f"({float(np.min(block.battery_v)):.2f} V): charge it")
+
+    def _block(self, block) -> None:
+        cal = self.calibrator.process(block)
+        if cal is None:
+            return
+        fused = self.fusion.process(cal)
+        angles = self.angles.process(fused)
+        sid, s = block.sensor_id, self.settings
+        events = []
+        if sid == s.model_sensor and self.recognizer is not None:
+            self._peaks.extend(zip(cal.t_s, np.linalg.norm(cal.gyro_dps, axis=1)))
+            events = self.recognizer.process(cal.t_s, np.hstack([cal.acc_mps2, cal.gyro_dps]))
+            self._update_activity()
+        if angles is not None and self.engine.waiting_for_neutral:
+            self.engine.neutral_captured(float(angles.t_s[0]))
+        if sid == s.pointer_sensor and angles is not None and self.pointer is not None:
+            self._pointer(angles, events)
+        else:
+            for event in events:
+                self._event(event)
+            self.engine.advance(float(block.t_s[-1]))
+
+    def _update_activity(self) -> None:
+        """Freeze the pointer while the recogniser sees a gesture coming. After a gesture
+        fired, the windows still hold it for a while: no freeze until they are clear; and
+        a freeze that no gesture ends is let go after ``max_freeze_s``."""
+        probs, times = self.recognizer.probabilities, self.recognizer.window_times
+        rest = self.recognizer.model.labels.index(REST)
+        for t, p in zip(times[self._n_probs:], probs[self._n_probs:]):
+            busy = 1.0 - float(p[rest]) >= self.settings.freeze_probability
+            if not busy:
+                self._activity_since, self._after_event = None, False
+            elif self._activity_since is None and not self._after_event:
+                self._activity_since = t
+            if self._activity_since is not None and t - self._activity_since > self.settings.max_freeze_s:
+                self._activity_since, self._after_event = None, True
+        del probs[:-10], times[:-10]  # the recogniser keeps them for evaluation; not here
+        self._n_probs = len(probs)
+        if self.pointer is not None and self.settings.freeze_during_gestures:
+            self.pointer.frozen = self._activity_since is not None
+
+    def _pointer(self, angles, events) -> None:
+        pending = sorted(events, key=lambda e: e.t_s)
+        output = self.engine.output
+        for t, rate, angle in zip(angles.t_s, angles.rates_dps, angles.angles_deg):
+            while pending and pending[0].t_s <= t:
+                self._event(pending.pop(0))
+            self.engine.advance(float(t))
+            dx, dy, dwell = self.pointer.update(float(t), rate, angle, self.engine.pointer_active)
+            output.move(dx, dy, float(t))
+            if dwell:
+                self.engine.dwell_click(float(t))
+        for event in pending:
+            self._event(event)
+
+    def _event(self, event) -> None:
+        if self.pointer is not None and self.settings.freeze_during_gestures:
+            since = self._activity_since if self._activity_since is not None else event.t_s
+            dx, dy = self.pointer.rewind_to(since - self.settings.rewind_s)
+            self.engine.output.move(dx, dy, event.t_s)
+            self._activity_since, self._after_event = None, True
+            self.pointer.frozen = False
+        peak = max((p for t, p in self._peaks if event.t_s - 2.0 <= t <= event.t_s), default=0.0)
+        self.engine.handle(event, float(peak))
+
+    def _dropout(self, sid: int, why: str) -> None:
+        if sid in self._dropped_out:
+            return
+        self._dropped_out.add(sid)
+        self.engine.release_all(f"dropout: {why}", self.engine.now_s)
+        self._report({"kind": "safety", "t_s": self.engine.now_s, "what": "dropout", "why": why})
+
+    def tick(self) -> None:
+        """Host-time watchdog, called whenever the loop wakes (with or without data)."""
+        now = self._clock()
+        for sid in self.watched:
+            last = self._last_host.get(sid)
+            if last is not None and now - last >= self.settings.dropout_s:
+                self._dropout(sid, f"no data from sensor {sid} for {(now - last) * 1000:.0f} ms")

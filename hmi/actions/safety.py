@@ -1,0 +1,110 @@
+"""The safety layer between the action engine and a backend: it knows everything that is
+held down and releases it; it limits how many presses go out per second.
+
+Every press goes through :meth:`SafeOutput.press` and is remembered until released.
+:meth:`release_all` lets go of everything (pause, mode change, dropout, low battery,
+profile reload, exit, SIGTERM, crash all end there); :meth:`tick` lets go of anything held
+longer than ``max_hold_s``. Releases are never rate-limited and always attempted, each
+one, even when a backend call fails. Times are stream times (the sensor clock), so a
+replay behaves exactly as the live run did.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from hmi.output.backend import OutputBackend
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    max_hold_s: float = 10.0
+    max_events_per_s: float = 10.0
+
+
+class SafeOutput:
+    def __init__(self, backend: OutputBackend, settings: SafetySettings,
+                 report: Callable[[dict], None]):
+        self.backend = backend
+        self.settings = settings
+        self._report = report
+        self.held: dict[tuple[str, str], float] = {}
+        """(kind, name) -> stream time it went down; kind is 'key' or 'button'."""
+        self._recent: deque[float] = deque()
+
+    def _allowed(self, t_s: float, what: str) -> bool:
+        while self._recent and self._recent[0] <= t_s - 1.0:
+            self._recent.popleft()
+        if len(self._recent) >= self.settings.max_events_per_s:
+            self._report({"kind": "rejected", "t_s": t_s, "what": what,
+                          "why": f"rate limit ({self.settings.max_events_per_s:g} per second)"})
+            return False
+        self._recent.append(t_s)
+        return True
+
+    def press(self, kind: str, name: str, t_s: float, counted: bool = True) -> bool:
+        """Press a key or button; False when the rate limit refused it (nothing is held).
+        An action's later presses (a chord's second key, text's next letter) pass
+        ``counted=False``: the limit is on actions, not on the keys inside one."""
+        if (kind, name) in self.held:
+            return True
+        if counted and not self._allowed(t_s, f"{kind} {name}"):
+            return False
+        self.held[(kind, name)] = t_s
+        (self.backend.key if kind == "key" else self.backend.button)(name, True, t_s)
+        return True
+
+    def release(self, kind: str, name: str, t_s: float) -> None:
+        if self.held.pop((kind, name), None) is None:
+            return
+        (self.backend.key if kind == "key" else self.backend.button)(name, False, t_s)
+
+    def is_held(self, kind: str, name: str) -> bool:
+        return (kind, name) in self.held
+
+    def scroll(self, steps: int, t_s: float) -> bool:
+        if not self._allowed(t_s, f"scroll {steps}"):
+            return False
+        self.backend.scroll(steps, t_s)
+        return True
+
+    def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
+        if dx_px or dy_px:
+            self.backend.move(dx_px, dy_px, t_s)
+
+    def release_all(self, reason: str, t_s: float) -> list[str]:
+        """Let go of everything held, newest first; returns what was released."""
+        released, first_error = [], None
+        for (kind, name) in reversed(list(self.held)):
+            self.held.pop((kind, name))
+            try:
+                (self.backend.key if kind == "key" else self.backend.button)(name, False, t_s)
+                released.append(f"{kind} {name}")
+            except Exception as exc:  # noqa: BLE001 - try every release, raise the first
+                first_error = first_error or exc
+        try:
+            self.backend.flush()
+        except Exception as exc:  # noqa: BLE001
+            first_error = first_error or exc
+        if released:
+            self._report({"kind": "safety", "t_s": t_s, "what": "released " + ", ".join(released),
+                          "why": reason})
+        if first_error is not None:
+            raise first_error
+        return released
+
+    def tick(self, t_s: float) -> None:
+        """Release whatever has been held longer than max_hold_s."""
+        for (kind, name), since in list(self.held.items()):
+            if t_s - since > self.settings.max_hold_s:
+                self.release(kind, name, t_s)
+                self._report({"kind": "safety", "t_s": t_s, "what": f"released {kind} {name}",
+                              "why": f"held longer than max_hold_s ({self.settings.max_hold_s:g} s)"})
+
+    def close(self, reason: str, t_s: float) -> None:
+        try:
+            self.release_all(reason, t_s)
+        finally:
+            self.backend.close()

@@ -1,0 +1,112 @@
+"""``hmi run`` (the live pipeline on a profile) and ``hmi demo`` (the same on the embedded
+default: simulated user, bundled model, default profile)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rich.console import Console
+
+from hmi.output.choose import NAMES
+
+
+def _screen(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError("give WIDTHxHEIGHT in pixels, e.g. 1920x1080") from None
+    return w, h
+
+
+def add_parsers(sub, sim_options) -> None:
+    p = sub.add_parser("run", help="the live pipeline: sensors -> gestures and pointer -> "
+                       "keyboard and mouse", description="Reads the source, calibrates, fuses, "
+                       "recognises and acts as the profile says (docs/actions.md). Starts "
+                       "paused until the neutral pose is captured (hold still for a second). "
+                       "Editing the profile while it runs reloads it; an invalid edit is "
+                       "refused and the running profile stays in force.")
+    p.add_argument("--profile", required=True, metavar="PROFILE",
+                   help="a profile file, or a name in the user's profiles folder or profiles/")
+    p.add_argument("--source", "--port", dest="source", required=True, metavar="URL",
+                   help="the base station (/dev/ttyUSB0, COM3, a pyserial URL), replay:LOG or sim:")
+    p.add_argument("--output", choices=NAMES, default=None,
+                   help="uinput, x11, pynput or dry-run (default: $WISP_HMI_OUTPUT, else "
+                   "automatic)")
+    p.add_argument("--user", default="default", help="whose calibrations, ROM and model")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--events", metavar="FILE", default=None,
+                   help="also write the event stream as JSON lines (or [feedback] events_file)")
+    p.add_argument("--screen", type=_screen, default=(1920, 1080), metavar="WxH",
+                   help="screen size for dry-run and uinput (default 1920x1080)")
+    p.add_argument("--fast", action="store_true", help="replay as fast as possible")
+    p.add_argument("--no-hotkeys", action="store_true", help="do not listen for global hotkeys")
+
+    p = sub.add_parser("demo", help="see it work: a simulated user drives keyboard and mouse",
+                       description="A simulated user wears a WISP on the head (and others "
+                       "stream beside it) on a simulated base station read by the real "
+                       "reader; the bundled model and the default profile turn head motion "
+                       "into pointer motion and nods, tilts, circles and shakes into clicks, "
+                       "Enter (confirmed by a nod) and pause. Prints what it recognises and "
+                       "what it does; the output is dry-run unless --output says otherwise.")
+    sim_options(p, default_wisps=3)
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--output", choices=NAMES, default="dry-run",
+                   help="dry-run (default) prints the actions; x11/uinput/auto really act")
+    p.add_argument("--record", metavar="LOG", default=None, help="also record the sensor stream")
+    p.add_argument("--actions", metavar="FILE", default=None,
+                   help="write the dry-run output (every op, moves included) to FILE")
+
+
+def dispatch(args, console: Console) -> int:
+    from hmi import live
+
+    if args.job == "demo":
+        events = live.run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
+                                    output_name=args.output, record_path=args.record,
+                                    actions_path=args.actions, console=console)
+        console.print(_summary(events), markup=False, highlight=False)
+        return 0
+    from hmi.feedback.events import EventStream, describe, json_lines_sink
+    from hmi.io.sources import source_for_url
+    from hmi.output.choose import choose_name, open_output
+    from hmi.profiles import schema
+
+    path = live.resolve_profile(args.profile, args.user)
+    profile = schema.load(path)
+    name = choose_name(args.output)
+    status = Console(stderr=True, soft_wrap=True) if name == "dry-run" else console
+    backend = open_output(name, screen_px=args.screen)
+    events = EventStream([lambda e: status.print(describe(e), markup=False, highlight=False)])
+    files = []
+    events_path = args.events or profile["feedback"]["events_file"]
+    if events_path:
+        files.append(open(events_path, "a", encoding="utf-8"))
+        events.add_sink(json_lines_sink(files[-1]))
+    if profile["feedback"]["sound"]:
+        from hmi.feedback.events import bell_sink
+
+        events.add_sink(bell_sink(sys.stderr))
+    try:
+        source = source_for_url(args.source, realtime=not args.fast)
+        live.run_live(profile_path=path, source=source, backend=backend, user=args.user,
+                      console=status, events=events, seconds=args.seconds,
+                      hotkeys=not args.no_hotkeys)
+    finally:
+        for f in files:
+            f.close()
+    status.print(_summary(events), markup=False, highlight=False)
+    return 0
+
+
+def _summary(events) -> str:
+    import numpy as np
+
+    c = events.counts
+    lat = events.latencies_ms
+    text = (f"{c['recognised']} gestures recognised, {c['action']} actions, {c['rejected']} "
+            f"rejected, {c['safety']} safety releases")
+    if lat:
+        text += f"; action latency p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms"
+    return text
+

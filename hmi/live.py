@@ -1,0 +1,372 @@
+"""The live pipeline, wired: ``hmi run`` and ``hmi demo``. Part of the composition root
+with app.py (whose ``stream`` loop it uses): it reads the profile, finds the calibrations,
+the model and the range of motion, builds every stage and the output, runs the loop, and
+guarantees that whatever way the loop ends - the end of the source, Ctrl-C, SIGTERM, an
+emergency stop or an exception in any stage - everything held is released."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rich.console import Console
+
+from hmi.actions.bindings import bindings_from_profile
+from hmi.actions.engine import ActionEngine, EngineSettings
+from hmi.actions.fatigue import FatigueTracker
+from hmi.actions.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
+from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
+from hmi.actions.safety import SafeOutput, SafetySettings
+from hmi.app import stream
+from hmi.errors import HmiError
+from hmi.feedback.events import EventStream, describe
+from hmi.io.sources import Source
+from hmi.paths import user_paths
+from hmi.profiles import schema
+
+ROOT = Path(__file__).resolve().parent.parent
+BUNDLED_MODEL = ROOT / "models" / "default.onnx"
+BUNDLED_PROFILES = ROOT / "profiles"
+DEFAULT_PROFILE = "head-mouse"
+_POLL_S = 0.02
+_RELOAD_EVERY_S = 1.0
+
+
+def resolve_profile(name: str, user: str) -> str:
+    """A path, or a name in the user's profiles folder, or one of the bundled examples."""
+    candidates = [name, str(user_paths(user).folder / "profiles" / name),
+                  str(BUNDLED_PROFILES / name)]
+    for c in candidates:
+        for path in (c, c + ".toml"):
+            if os.path.isfile(path):
+                return path
+    bundled = ", ".join(sorted(p.stem for p in BUNDLED_PROFILES.glob("*.toml")))
+    raise HmiError(f"no profile {name!r} (looked in the current folder, the user's profiles "
+                   f"folder and the bundled ones: {bundled})")
+
+
+def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
+    files = sorted(glob.glob(str(user_paths(user).folder / "rom" / f"rom-{site}-*.json")))
+    if not files:
+        return None, None
+    with open(files[-1], encoding="utf-8") as fh:
+        return json.load(fh), files[-1]
+
+
+@dataclass
+class Built:
+    pipeline: LivePipeline
+    output: SafeOutput
+    notes: list[str] = field(default_factory=list)
+
+
+def _calibrations(profile: dict, user: str, simulated_seed: int | None):
+    from hmi.calibration import calibration_file as cf
+
+    cals, notes = {}, []
+    for sensor in profile["sensors"]:
+        sid = sensor["id"]
+        path = user_paths(user).folder / sensor["calibration"] if sensor["calibration"] else None
+        if path is not None and path.is_file():
+            cals[sid] = cf.load(str(path))
+        elif simulated_seed is not None:
+            from hmi.sessions import calibrate_simulated_wisp
+
+            cals[sid] = calibrate_simulated_wisp(simulated_seed, sid)
+            if path is not None:  # kept, as a clinic would keep it; never replaces a file
+                from hmi.io.atomic_file import atomic_write
+
+                path.parent.mkdir(parents=True, exist_ok=True)
+                atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
+                notes.append(f"sensor {sid}: calibrated on the simulated rigs, saved {path}")
+        else:
+            where = path or "(no calibration named in [[sensors]])"
+            raise HmiError(f"sensor {sid} has no calibration at {where}: calibrate it (hmi "
+                           "calibrate), or set its calibration file in the profile")
+    return cals, notes
+
+
+def build(profile: dict, *, user: str, backend, events: EventStream,
+          simulated_seed: int | None = None, stages=None) -> Built:
+    """Every stage from a validated profile. ``stages`` (calibrator, fusion, angles,
+    recogniser) carries the running ones over on a profile reload."""
+    from hmi.calibration.apply import StreamCalibrator
+    from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
+    from hmi.fusion.orientation import FusionStage, FusionSettings
+    from hmi.recognition.onnx_model import GestureModel
+    from hmi.recognition.recognizer import StreamRecognizer
+
+    notes = []
+    sites = {s["id"]: s["site"] for s in profile["sensors"]}
+    model_sensor = profile["model"]["sensor"]
+    pointer_cfg, sens, safety = profile["pointer"], profile["sensitivity"], profile["safety"]
+    pointer_sensor = pointer_cfg["sensor"] if pointer_cfg["mode"] != "off" else None
+    for what, sid in (("model", model_sensor), ("pointer", pointer_sensor)):
+        if sid is not None and sid not in sites:
+            raise HmiError(f"[{what}] sensor = {sid} is not in [[sensors]]: add it, or name one "
+                           f"of {sorted(sites)}")
+    if stages is None:
+        cals, notes = _calibrations(profile, user, simulated_seed)
+        mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
+        fusion = FusionStage(FusionSettings(use_magnetometer=bool(mag)))
+        angles = AngleStage({sid: SegmentAlignment.identity(BodySite.named(site))
+                             for sid, site in sites.items()})
+        model_path = BUNDLED_MODEL if profile["model"]["path"] == "default" else \
+            Path(user_paths(user).folder / profile["model"]["path"])
+        recognizer = StreamRecognizer(GestureModel(str(model_path)), RECOGNISER_CHANNELS,
+                                      f"sensor {model_sensor}") if profile["bindings"] or \
+            safety["pause_gesture"] else None
+        stages = (StreamCalibrator(cals), fusion, angles, recognizer)
+    calibrator, fusion, angles, recognizer = stages
+    if recognizer is not None:
+        labels = set(recognizer.model.labels)
+        for b in profile["bindings"]:
+            if b["gesture"] not in labels:
+                raise HmiError(f"binding for {b['gesture']!r}: the model knows "
+                               f"{', '.join(sorted(labels))}; train it, or bind one of those")
+    output = SafeOutput(backend, SafetySettings(safety["max_hold_s"], safety["max_events_per_s"]),
+                        events)
+    gains = (pointer_cfg["gain_px_per_deg"],) * 2
+    if sens["scale_from_rom"] and pointer_sensor is not None:
+        rom, rom_path = latest_rom(user, sites[pointer_sensor])
+        if rom:
+            gains = gains_from_rom(rom, backend.screen_px, sens["screen_fraction_of_rom"])
+            notes.append(f"pointer gains {gains[0]:.1f} x {gains[1]:.1f} px/deg from {rom_path}")
+        else:
+            notes.append("no range of motion measured yet (hmi rom): pointer gain "
+                         f"{gains[0]:g} px/deg from the profile")
+    pointer = None
+    if pointer_sensor is not None:
+        pointer = PointerControl(PointerSettings(
+            mode=pointer_cfg["mode"], gain_x_px_per_deg=gains[0], gain_y_px_per_deg=gains[1],
+            **{k: pointer_cfg[k] for k in (
+                "acceleration", "dead_zone_dps", "joystick_dead_zone_deg",
+                "joystick_px_per_s_per_deg", "max_speed_px_per_s", "smoothing_min_cutoff_hz",
+                "smoothing_beta", "precision_factor", "dwell_s", "dwell_radius_px",
+                "dwell_pause_s")}), backend.screen_px)
+    toggles = {"recenter": lambda _t: angles.recapture_neutral()}
+    if pointer is not None:
+        toggles["precision"] = pointer.toggle_precision
+    engine = ActionEngine(
+        bindings_from_profile(profile),
+        EngineSettings(pause_gesture=safety["pause_gesture"],
+                       confirm_gesture=safety["confirm_gesture"],
+                       confirm_window_s=safety["confirm_window_s"],
+                       min_press_s=sens["min_press_s"], min_release_s=sens["min_release_s"],
+                       min_gap_s=sens["min_gap_s"], start_paused=safety["start_paused"]),
+        output, events, FatigueTracker(floor=sens["fatigue_threshold_floor"],
+                                       enabled=sens["adapt_to_fatigue"]), toggles)
+    settings = PipelineSettings(
+        model_sensor=model_sensor, pointer_sensor=pointer_sensor, sensors=tuple(sites),
+        dropout_s=safety["dropout_release_ms"] / 1000.0, low_battery_v=safety["low_battery_v"],
+        freeze_during_gestures=pointer_cfg["freeze_during_gestures"])
+    pipeline = LivePipeline(settings=settings, calibrator=calibrator, fusion=fusion,
+                            angles=angles, recognizer=recognizer, pointer=pointer,
+                            engine=engine, report=events, mark=events.mark)
+    return Built(pipeline, output, notes)
+
+
+def status_line(built: Built, events: EventStream) -> str:
+    engine, pointer = built.pipeline.engine, built.pipeline.pointer
+    parts = [f"mode {engine.mode}" + (" (waiting for the neutral pose)"
+                                      if engine.waiting_for_neutral else "")]
+    if pointer is not None:
+        parts.append(f"pointer {pointer.x_px:4.0f},{pointer.y_px:4.0f}"
+                     + (" precision" if pointer.precision else "")
+                     + (" frozen" if pointer.frozen else ""))
+    held = ", ".join(f"{k} {n}" for k, n in built.output.held) or "nothing"
+    parts.append(f"held: {held}")
+    for kind in ("action", "rejected"):
+        last = events.last(kind)
+        if last:
+            parts.append(describe(last).strip())
+    return " | ".join(parts)
+
+
+def run_live(*, profile_path: str, source: Source, backend, user: str, console: Console,
+             events: EventStream, seconds: float | None = None,
+             simulated_seed: int | None = None, hotkeys: bool = True, view: bool = True,
+             stop=None) -> EventStream:
+    """Run until the source ends (or seconds, Ctrl-C, SIGTERM, emergency stop)."""
+    import threading
+
+    profile = schema.load(profile_path)
+    built = build(profile, user=user, backend=backend, events=events,
+                  simulated_seed=simulated_seed)
+    for note in built.notes:
+        console.print(note, markup=False, highlight=False)
+    stop = stop or threading.Event()
+    keys = None
+    if hotkeys:
+        from hmi.feedback.hotkeys import start_hotkeys
+
+        keys, line = start_hotkeys({"pause": profile["safety"]["pause_hotkey"],
+                                    "stop": profile["safety"]["emergency_hotkey"]})
+        console.print(line, markup=False, highlight=False)
+    state = {"built": built, "mtime": os.path.getmtime(profile_path), "checked": time.monotonic()}
+
+    def step(batch, now):
+        b = state["built"]
+        b.pipeline.process(batch)
+        b.pipeline.tick()
+        for command in keys.take() if keys else ():
+            engine = b.pipeline.engine
+            if command == "pause":
+                engine.toggle_pause(engine.now_s, f"hotkey {profile['safety']['pause_hotkey']}")
+            else:
+                engine.emergency_stop(engine.now_s, "emergency stop (hotkey)")
+                stop.set()
+        if now - state["checked"] >= _RELOAD_EVERY_S:
+            state["checked"] = now
+            _maybe_reload(state, profile_path, user, backend, events, simulated_seed, console)
+
+    try:
+        stream(source, console=console, title="wisp-hmi", seconds=seconds, sinks=[step],
+               stop=stop, view=view, poll_s=_POLL_S,
+               render=lambda now: status_line(state["built"], events))
+    except BaseException as exc:
+        b = state["built"]
+        try:
+            b.output.close(f"crash: {type(exc).__name__}: {exc}", b.pipeline.engine.now_s)
+        finally:
+            if keys:
+                keys.stop()
+        raise
+    b = state["built"]
+    try:
+        b.output.close("exit", b.pipeline.engine.now_s)
+    finally:
+        if keys:
+            keys.stop()
+    return events
+
+
+def _maybe_reload(state, path, user, backend, events, simulated_seed, console) -> None:
+    """A changed profile is read again; an invalid one is refused and the running profile
+    stays in force. A valid one releases everything first."""
+    try:
+        mtime = os.path.getmtime(path)
+    except OSError:
+        return
+    if mtime == state["mtime"]:
+        return
+    state["mtime"] = mtime
+    old = state["built"]
+    t = old.pipeline.engine.now_s
+    try:
+        profile = schema.load(path)
+        p = old.pipeline
+        new = build(profile, user=user, backend=backend, events=events,
+                    simulated_seed=simulated_seed,
+                    stages=(p.calibrator, p.fusion, p.angles, p.recognizer)
+                    if tuple(s["id"] for s in profile["sensors"]) == p.settings.sensors else None)
+    except HmiError as exc:
+        events({"kind": "rejected", "t_s": t, "what": "profile reload",
+                "why": f"{exc}; the running profile stays in force"})
+        return
+    old.pipeline.engine.release_all("profile reload", t)
+    new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
+    if not new.pipeline.engine.waiting_for_neutral:
+        new.pipeline.engine.mode = old.pipeline.engine.mode
+    state["built"] = new
+    events({"kind": "status", "t_s": t, "what": "profile reloaded", "why": path})
+
+
+def demo_system(seed: int, n_wisps: int, repeats: int = 20):
+    """WISP 1 on the demo user's head (the script again and again); the others worn by
+    people going about their day, for the load."""
+    from hmi.simulator.head_user import demo_session
+    from hmi.simulator.system import SimulationSettings, WispSystem
+
+    motion, _ = demo_session(seed, repeats=repeats)
+    return WispSystem(SimulationSettings(n_wisps=n_wisps, seed=seed), motions={1: motion})
+
+
+def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name: str,
+                  record_path: str | None, actions_path: str | None, console: Console,
+                  profile: str = DEFAULT_PROFILE, user: str = "demo") -> EventStream:
+    """The live pipeline on the embedded default: a simulated user on a simulated base
+    station (pseudo-terminal, the real reader), the bundled model, the default profile."""
+    import sys
+    import tempfile
+    import threading
+
+    from hmi.app import _log_sink
+    from hmi.feedback.events import EventStream
+    from hmi.io.recording import LogWriter
+    from hmi.io.sources import source_for_url
+    from hmi.output.choose import open_output
+    from hmi.simulator.pty_port import PseudoTerminalPort
+    from hmi.simulator.streamer import RealTimeStreamer
+
+    events = EventStream([lambda e: console.print(describe(e), markup=False, highlight=False)
+                          if e["kind"] != "status" else None])
+    actions = open(actions_path, "w", encoding="utf-8") if actions_path else None
+    if output_name == "dry-run":
+        backend = open_output("dry-run", dry_run_stream=actions or _Echo(console))
+        backend._moves = False if actions is None else True
+    else:
+        backend = open_output(output_name)
+    with tempfile.TemporaryDirectory(prefix="wisp-demo-") as folder:
+        port = PseudoTerminalPort(os.path.join(folder, "base-station"))
+        port.open()
+        streamer = RealTimeStreamer(demo_system(seed, n_wisps), port)
+        hardware_stop = threading.Event()
+        hardware = threading.Thread(target=streamer.run, args=(hardware_stop,),
+                                    name="simulated-base-station", daemon=True)
+        hardware.start()
+        console.print(f"simulated base station with {n_wisps} WISPs on {port.device}; WISP 1 "
+                      f"is on the demo user's head; output {backend.name}; Ctrl-C stops",
+                      markup=False, highlight=False)
+        source = source_for_url(port.path)
+        writer = LogWriter(record_path, source=port.path, overwrite=True) if record_path else None
+        sink = _log_sink(writer, source) if writer else None
+        try:
+            return run_live(profile_path=resolve_profile(profile, user), source=_Tee(source, sink),
+                            backend=backend, user=user, console=console, events=events,
+                            seconds=seconds, simulated_seed=seed,
+                            hotkeys=output_name != "dry-run" and sys.platform != "emscripten")
+        finally:
+            hardware_stop.set()
+            hardware.join(timeout=2.0)
+            port.close()
+            if writer:
+                writer.close(source.counters, time.monotonic())
+                console.print(f"recorded to {record_path}")
+            if actions:
+                actions.close()
+
+
+class _Echo:
+    """The dry-run backend's lines, printed dimmed on the console."""
+
+    def __init__(self, console: Console):
+        self._console = console
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self._console.print(f"  output {text.strip()}", style="dim", markup=False,
+                                highlight=False)
+
+    def flush(self) -> None:
+        pass
+
+
+class _Tee:
+    """A source whose batches are also given to a sink (the demo's --record log)."""
+
+    def __init__(self, source: Source, sink):
+        self._source, self._sink = source, sink
+
+    def __getattr__(self, name):
+        return getattr(self._source, name)
+
+    def poll(self, timeout_s: float):
+        batch = self._source.poll(timeout_s)
+        if self._sink is not None:
+            self._sink(batch, time.monotonic())
+        return batch

@@ -1,0 +1,1 @@
+"""Output backends: one per platform behind one small interface (hmi.output.backend)."""
