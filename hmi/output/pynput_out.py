@@ -1,6 +1,12 @@
-"""Windows and macOS output through pynput (it also works on X11, where it uses XTEST)."""
+"""Windows and macOS output through pynput.
+
+Not on Linux: under X11 pynput types letters with XSendEvent (synthetic events, which many
+applications ignore; tests/test_output_x11.py shows it), so Linux uses uinput or XTEST.
+"""
 
 from __future__ import annotations
+
+import sys
 
 from hmi.errors import OutputError
 
@@ -21,7 +27,10 @@ _CHARS = {"minus": "-", "equal": "=", "comma": ",", "period": ".", "slash": "/",
 class PynputOutput:
     name = "pynput"
 
-    def __init__(self):
+    def __init__(self, allow_linux: bool = False):
+        if sys.platform.startswith("linux") and not allow_linux:
+            raise OutputError("on Linux choose --output uinput or x11: pynput sends letters as "
+                              "synthetic X events, which many applications ignore")
         try:
             from pynput import keyboard, mouse
         except ImportError as exc:
