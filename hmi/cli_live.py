@@ -56,6 +56,8 @@ def add_parsers(sub, sim_options) -> None:
     p.add_argument("--record", metavar="LOG", default=None, help="also record the sensor stream")
     p.add_argument("--actions", metavar="FILE", default=None,
                    help="write the dry-run output (every op, moves included) to FILE")
+    p.add_argument("--profile", default="head-mouse", metavar="PROFILE",
+                   help="another profile for the demo user (default head-mouse)")
 
 
 def dispatch(args, console: Console) -> int:
@@ -64,7 +66,8 @@ def dispatch(args, console: Console) -> int:
     if args.job == "demo":
         events = live.run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
                                     output_name=args.output, record_path=args.record,
-                                    actions_path=args.actions, console=console)
+                                    actions_path=args.actions, console=console,
+                                    profile=args.profile)
         console.print(_summary(events), markup=False, highlight=False)
         return 0
     from hmi.feedback.events import EventStream, describe, json_lines_sink

@@ -207,7 +207,7 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
         keys, line = start_hotkeys({"pause": profile["safety"]["pause_hotkey"],
                                     "stop": profile["safety"]["emergency_hotkey"]})
         console.print(line, markup=False, highlight=False)
-    state = {"built": built, "mtime": os.path.getmtime(profile_path), "checked": time.monotonic()}
+    state = {"built": built, "mtime": os.path.getmtime(profile_path), "checked": float("-inf")}
 
     def step(batch, now):
         b = state["built"]
@@ -220,8 +220,9 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
             else:
                 engine.emergency_stop(engine.now_s, "emergency stop (hotkey)")
                 stop.set()
-        if now - state["checked"] >= _RELOAD_EVERY_S:
-            state["checked"] = now
+        t = b.pipeline.engine.now_s  # stream time: a replay reloads where the live run did
+        if t - state["checked"] >= _RELOAD_EVERY_S:
+            state["checked"] = t
             _maybe_reload(state, profile_path, user, backend, events, simulated_seed, console)
 
     try:

@@ -38,7 +38,7 @@ class PointerSettings:
     joystick_px_per_s_per_deg: float = 60.0
     max_speed_px_per_s: float = 1500.0
     smoothing_min_cutoff_hz: float = 1.0
-    smoothing_beta: float = 0.02
+    smoothing_beta: float = 0.005
     precision_factor: float = 0.3
     dwell_s: float = 0.0
     dwell_radius_px: float = 20.0
@@ -86,7 +86,9 @@ class PointerControl:
         speed = float(np.hypot(*w))
         if speed <= s.dead_zone_dps:
             return np.zeros(2)
-        effective = speed - s.dead_zone_dps
+        # a soft knee: from nothing at the dead zone to the full speed at twice it, so that
+        # deliberate motion keeps all of its gain (a low-range user needs every degree)
+        effective = min(2.0 * (speed - s.dead_zone_dps), speed)
         curve = (effective / _REFERENCE_DPS) ** (s.acceleration - 1.0)
         return gains * w / speed * effective * curve
 

@@ -30,6 +30,11 @@ class EventStream:
     def add_sink(self, sink: Callable[[dict], None]) -> None:
         self._sinks.append(sink)
 
+    @property
+    def block_host_s(self) -> float:
+        """Host arrival time of the block being processed (nan between blocks)."""
+        return self._block_host_s
+
     def mark(self, host_s: float) -> None:
         """The block now being processed arrived at host_s (nan: between blocks)."""
         self._block_host_s = host_s

@@ -30,9 +30,11 @@ class DryRunOutput:
 
     def key(self, key: str, down: bool, t_s: float) -> None:
         self._write(t_s, "key", key=key, down=down)
+        self._out.flush()  # a key is worth a line on disk at once
 
     def button(self, button: str, down: bool, t_s: float) -> None:
         self._write(t_s, "button", button=button, down=down)
+        self._out.flush()
 
     def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
         self.x_px = min(max(self.x_px + dx_px, 0), self.screen_px[0] - 1)

@@ -80,7 +80,7 @@ SECTIONS: dict[str, dict[str, Field]] = {
         "joystick_px_per_s_per_deg": Field(float, default=60.0, low=1.0, high=2000.0),
         "max_speed_px_per_s": Field(float, default=1500.0, low=10.0, high=20000.0),
         "smoothing_min_cutoff_hz": Field(float, default=1.0, low=0.05, high=20.0, help="1-euro filter"),
-        "smoothing_beta": Field(float, default=0.02, low=0.0, high=10.0, help="1-euro filter"),
+        "smoothing_beta": Field(float, default=0.005, low=0.0, high=10.0, help="1-euro filter"),
         "precision_factor": Field(float, default=0.3, low=0.05, high=1.0),
         "dwell_s": Field(float, default=0.0, low=0.0, high=10.0, help="0 = no dwell click"),
         "dwell_radius_px": Field(float, default=20.0, low=1.0, high=300.0),

@@ -1,0 +1,101 @@
+"""Latency of the live pipeline under the full 15-WISP load.
+
+    .venv/bin/python benchmarks/bench_live_latency.py [--seconds 60] [--seed 1]
+
+A simulated base station streams 15 WISPs on a pseudo-terminal, in real time, read by the
+real serial reader. The profile uses all 15 (each calibrated, fused and turned into
+angles); WISP 1 is the demo user's head, whose gestures the bundled model recognises and
+whose motion moves the pointer. The output is the dry-run backend (what a real backend
+adds is one system call). Latency: host time from the arrival of the last sample of the
+block that caused an action (the reader's read) to the action leaving the backend.
+Reported apart: the recogniser's inherent delay (event time minus the end of the gesture,
+sensor clock) - the window it needs to see the gesture, not processing time. Targets
+(issue 6): actions p50 <= 5 ms, p99 <= 20 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import tempfile
+import threading
+import time
+
+import numpy as np
+from rich.console import Console
+
+from hmi import live
+from hmi.feedback.events import EventStream
+from hmi.io.sources import source_for_url
+from hmi.output.dry_run import DryRunOutput
+from hmi.simulator.head_user import demo_session
+from hmi.simulator.pty_port import PseudoTerminalPort
+from hmi.simulator.streamer import RealTimeStreamer
+
+
+class TimedOutput(DryRunOutput):
+    def __init__(self, events: EventStream):
+        super().__init__(io.StringIO(), moves=False)
+        self.events = events
+        self.move_ms: list[float] = []
+
+    def move(self, dx_px, dy_px, t_s):
+        super().move(dx_px, dy_px, t_s)
+        if not np.isnan(self.events.block_host_s):
+            self.move_ms.append((time.monotonic() - self.events.block_host_s) * 1000)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    home = tempfile.mkdtemp(prefix="bench-live-")
+    os.environ["WISP_HMI_HOME"] = home
+    profile = os.path.join(home, "all15.toml")
+    text = open(os.path.join(live.BUNDLED_PROFILES, "head-mouse.toml"), encoding="utf-8").read()
+    extra = "".join(f'\n[[sensors]]\nid = {i}\nsite = "sensor"\ncalibration = '
+                    f'"calibrations/wisp-{i}.json"\n' for i in range(2, 16))
+    with open(profile, "w", encoding="utf-8") as fh:
+        fh.write(text.replace("[model]", extra.lstrip() + "\n[model]", 1))
+    port = PseudoTerminalPort(os.path.join(home, "base-station"))
+    port.open()
+    repeats = int(args.seconds // 30) + 1
+    streamer = RealTimeStreamer(live.demo_system(args.seed, 15, repeats=repeats), port)
+    stop = threading.Event()
+    hardware = threading.Thread(target=streamer.run, args=(stop,), daemon=True)
+    hardware.start()
+    events = EventStream()
+    backend = TimedOutput(events)
+    recognised = []
+    events.add_sink(lambda e: recognised.append(e) if e["kind"] == "recognised" else None)
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    try:
+        live.run_live(profile_path=profile, source=source_for_url(port.path), backend=backend,
+                      user="bench", console=Console(file=io.StringIO()), events=events,
+                      seconds=args.seconds, simulated_seed=args.seed, hotkeys=False, view=False)
+    finally:
+        stop.set()
+        hardware.join(timeout=3)
+        port.close()
+    cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
+    _, performances = demo_session(args.seed, repeats=repeats)
+    ends = np.array([p.start_s + p.duration_s for p in performances])
+    delays = [e["t_s"] - ends[np.argmin(np.abs(ends - e["t_s"]))] for e in recognised]
+    lat = np.array(events.latencies_ms)
+    mv = np.array(backend.move_ms)
+    print(f"15 WISPs, {args.seconds:.0f} s in real time through a pseudo-terminal; "
+          f"{len(lat)} actions, {len(mv)} pointer moves")
+    print(f"action latency (reader -> backend): p50 {np.percentile(lat, 50):.2f} ms, "
+          f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms   "
+          f"(target p50 <= 5, p99 <= 20; p50 ratio to target {np.percentile(lat, 50) / 5:.2f})")
+    print(f"pointer move latency:               p50 {np.percentile(mv, 50):.2f} ms, "
+          f"p99 {np.percentile(mv, 99):.2f} ms")
+    print(f"recogniser's inherent delay (event - gesture end, sensor clock): p50 "
+          f"{np.median(delays):+.2f} s over {len(delays)} gestures (not processing time)")
+    print(f"whole process (reader thread + pipeline + simulator thread): {cpu * 100:.0f}% of one core")
+
+
+if __name__ == "__main__":
+    main()

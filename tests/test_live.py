@@ -1,0 +1,201 @@
+"""The live pipeline end to end: replay equals the pseudo-terminal run, and the faults -
+dropout during a drag, SIGTERM, an exception in a stage, a malformed profile on reload."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from rich.console import Console
+
+from hmi import live
+from hmi.feedback.events import EventStream
+from hmi.io.sources.scheme_sim import SimulatedSource
+from hmi.output.dry_run import DryRunOutput
+
+HEAD = open(os.path.join(live.BUNDLED_PROFILES, "head-mouse.toml"), encoding="utf-8").read()
+DRAG = HEAD.replace('gesture = "nod"\naction = "click"', 'gesture = "nod"\naction = "drag_toggle"')
+
+
+def _discrete(lines):
+    ops = [json.loads(line) for line in lines if line.strip()]
+    return [o for o in ops if o["op"] != "move"], ops
+
+
+def _env(tmp_path):
+    return {**os.environ, "WISP_HMI_HOME": str(tmp_path / "home")}
+
+
+def test_replay_of_a_recorded_session_gives_the_same_actions_as_the_pty_run(tmp_path):
+    log, actions = tmp_path / "demo.wlog", tmp_path / "actions.jsonl"
+    demo = subprocess.run([sys.executable, "-m", "hmi", "demo", "--seconds", "14", "--record",
+                           str(log), "--actions", str(actions)], capture_output=True, text=True,
+                          timeout=120, env=_env(tmp_path))
+    assert demo.returncode == 0, demo.stderr
+    live_ops, live_all = _discrete(actions.read_text().splitlines())
+    assert [(o["op"], o.get("button"), o["down"]) for o in live_ops] == [
+        ("button", "left", True), ("button", "left", False),     # nod: click
+        ("button", "right", True), ("button", "right", False)]   # tilt: right click
+    run = subprocess.run([sys.executable, "-m", "hmi", "run", "--profile", "head-mouse", "--user",
+                          "demo", "--source", f"replay:{log}", "--output", "dry-run", "--fast",
+                          "--no-hotkeys"], capture_output=True, text=True, timeout=120,
+                         env=_env(tmp_path))
+    assert run.returncode == 0, run.stderr
+    replay_ops, replay_all = _discrete(run.stdout.splitlines())
+    assert replay_ops == live_ops  # same ops, same stream times, same pointer positions
+    assert (replay_all[-1]["x_px"], replay_all[-1]["y_px"]) == (live_all[-1]["x_px"], live_all[-1]["y_px"])
+    assert "2 actions" in run.stderr
+
+
+class TimedBackend(DryRunOutput):
+    """The dry-run backend, noting the host time of each op."""
+
+    def __init__(self):
+        super().__init__(io.StringIO())
+        self.times: list[tuple[float, str, bool]] = []
+
+    def button(self, button, down, t_s):
+        super().button(button, down, t_s)
+        self.times.append((time.monotonic(), button, down))
+
+
+def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, monkeypatch):
+    from hmi.io.sources import source_for_url
+    from hmi.simulator.pty_port import PseudoTerminalPort
+    from hmi.simulator.streamer import RealTimeStreamer
+
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    profile = tmp_path / "drag.toml"
+    profile.write_text(DRAG)
+    port = PseudoTerminalPort(str(tmp_path / "base-station"))
+    port.open()
+    streamer = RealTimeStreamer(live.demo_system(seed=1, n_wisps=1), port)
+    stop = threading.Event()
+    hardware = threading.Thread(target=streamer.run, args=(stop,), daemon=True)
+    hardware.start()
+    backend = TimedBackend()
+    source = source_for_url(port.path)
+    last_data = []
+
+    class Watch:  # the source, noting when data last arrived
+        def __getattr__(self, name):
+            return getattr(source, name)
+
+        def poll(self, timeout_s):
+            batch = source.poll(timeout_s)
+            if batch.blocks:
+                last_data.append(time.monotonic())
+            return batch
+
+    def unplug_once_dragging():
+        while not stop.is_set():
+            if backend.times and backend.times[-1][2]:
+                streamer.unplug(2.0)
+                return
+            time.sleep(0.01)
+
+    threading.Thread(target=unplug_once_dragging, daemon=True).start()
+    events = EventStream()
+    try:
+        live.run_live(profile_path=str(profile), source=Watch(), backend=backend, user="d",
+                      console=Console(file=io.StringIO()), events=events, seconds=9.0,
+                      simulated_seed=1, hotkeys=False, view=False)
+    finally:
+        stop.set()
+        hardware.join(timeout=3)
+        port.close()
+    (t_down, b, down), (t_up, b2, up) = backend.times[:2]
+    assert (b, down, b2, up) == ("left", True, "left", False)
+    silence_started = max(t for t in last_data if t < t_up)
+    assert t_up - silence_started <= 0.25, t_up - silence_started
+    assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
+
+
+def test_sigterm_releases_everything(tmp_path):
+    profile, actions = tmp_path / "drag.toml", tmp_path / "actions.jsonl"
+    profile.write_text(DRAG)
+    proc = subprocess.Popen([sys.executable, "-m", "hmi", "demo", "--profile", str(profile),
+                             "--actions", str(actions)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if actions.exists() and '"down": true' in actions.read_text():
+            break
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    ops, _ = _discrete(actions.read_text().splitlines())
+    assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
+    assert "exit" in out  # the release is reported with its reason
+
+
+def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    profile = tmp_path / "drag.toml"
+    profile.write_text(DRAG)
+    out = io.StringIO()
+    backend = DryRunOutput(out)
+    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=20.0, realtime=False)
+    from hmi.fusion.orientation import FusionStage
+
+    real = FusionStage.process
+
+    def failing(self, block):
+        if '"down": true' in out.getvalue() and block.t_s[0] > 8.0:
+            raise RuntimeError("fusion broke")
+        return real(self, block)
+
+    monkeypatch.setattr(FusionStage, "process", failing)
+    events = EventStream()
+    with pytest.raises(RuntimeError, match="fusion broke"):
+        live.run_live(profile_path=str(profile), source=source, backend=backend, user="e",
+                      console=Console(file=io.StringIO()), events=events, simulated_seed=1,
+                      hotkeys=False, view=False)
+    ops, _ = _discrete(out.getvalue().splitlines())
+    assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
+    assert any(e["kind"] == "safety" and "crash: RuntimeError" in e["why"] for e in events.recent)
+
+
+def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path, monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    profile = tmp_path / "p.toml"
+    profile.write_text(HEAD)
+    out = io.StringIO()
+    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=24.0, realtime=False)
+    edits = {8.0: HEAD.replace("gain_px_per_deg = 14.0", 'gain_px_per_deg = "fast"'),
+             15.0: HEAD.replace('key = "enter"', 'key = "a"').replace("confirm = true", "")}
+
+    class Editing:  # the caregiver edits the file while it runs
+        def __getattr__(self, name):
+            return getattr(source, name)
+
+        def poll(self, timeout_s):
+            batch = source.poll(timeout_s)
+            for t in [t for t in edits if batch.blocks and batch.blocks[-1].t_s[-1] >= t]:
+                profile.write_text(edits.pop(t))
+                os.utime(profile, (time.time() + t, time.time() + t))
+            return batch
+
+    events = EventStream()
+    live.run_live(profile_path=str(profile), source=Editing(), backend=DryRunOutput(out),
+                  user="r", console=Console(file=io.StringIO()), events=events,
+                  simulated_seed=1, hotkeys=False, view=False)
+    refused = [e for e in events.recent if e["kind"] == "rejected" and e.get("what") == "profile reload"]
+    assert len(refused) == 1
+    assert "line" in refused[0]["why"] and "gain_px_per_deg" in refused[0]["why"]
+    assert "stays in force" in refused[0]["why"]
+    ops, _ = _discrete(out.getvalue().splitlines())
+    # nod and tilt click under the first profile (the malformed edit changed nothing), then the
+    # valid edit is in force: the circle types 'a' at once, without asking for confirmation
+    assert [(o.get("button") or o.get("key"), o["down"]) for o in ops] == [
+        ("left", True), ("left", False), ("right", True), ("right", False), ("a", True),
+        ("a", False), ("left", True), ("left", False)]
+    assert any(e.get("what") == "profile reloaded" for e in events.recent)
