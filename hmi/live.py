@@ -145,7 +145,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
             mode=pointer_cfg["mode"], gain_x_px_per_deg=gains[0], gain_y_px_per_deg=gains[1],
             **{k: pointer_cfg[k] for k in (
                 "acceleration", "dead_zone_dps", "joystick_dead_zone_deg",
-                "joystick_px_per_s_per_deg", "max_speed_px_per_s", "smoothing_min_cutoff_hz",
+                "joystick_px_per_s_per_deg", "joystick_x_from", "max_speed_px_per_s", "smoothing_min_cutoff_hz",
                 "smoothing_beta", "precision_factor", "dwell_s", "dwell_radius_px",
                 "dwell_pause_s")}), backend.screen_px)
     toggles = {"recenter": lambda _t: angles.recapture_neutral()}

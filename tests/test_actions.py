@@ -196,9 +196,10 @@ def test_pointer_dead_zone_direction_and_speed_cap():
     moves = _still(p, 2.0, 40, rate=(0, 0, -30.0))  # turning right at 30 deg/s, 1 s
     dx = sum(m[0] for m in moves)
     assert 300 < dx <= 400  # capped at 400 px/s
-    moves = _still(p, 3.0, 40, rate=(0, 15.0, 0))  # chin down: pointer down
+    _still(p, 3.0, 40)  # the smoothing lets go of the turn
+    moves = _still(p, 4.0, 40, rate=(0, 15.0, 0))  # chin down: pointer down
     dy, dx = sum(m[1] for m in moves), sum(m[0] for m in moves)
-    assert dy > 100 and abs(dx) < 0.1 * dy  # (what is left of x is the smoothing's lag)
+    assert dy > 100 and dx == 0
 
 
 def test_precision_mode_and_joystick():

@@ -199,3 +199,21 @@ def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path,
         ("left", True), ("left", False), ("right", True), ("right", False), ("a", True),
         ("a", False), ("left", True), ("left", False)]
     assert any(e.get("what") == "profile reloaded" for e in events.recent)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in live.BUNDLED_PROFILES.glob("*.toml")))
+def test_every_bundled_profile_builds_or_says_what_is_missing(name, tmp_path, monkeypatch):
+    from hmi.errors import HmiError
+    from hmi.profiles import schema
+
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
+    profile = schema.load(live.resolve_profile(name, "t"))
+    if profile["model"]["path"] == "default":
+        built = live.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
+                           events=EventStream(), simulated_seed=1)
+        paused = profile["safety"]["start_paused"]  # then: until the neutral pose is captured
+        assert built.pipeline.engine.mode == ("paused" if paused else "pointer")
+    else:  # a model trained for that user: the message says how to get it
+        with pytest.raises(HmiError, match="hmi train"):
+            live.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
+                       events=EventStream(), simulated_seed=1)

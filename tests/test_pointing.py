@@ -1,5 +1,6 @@
 """The pointing task: a user with 30 % of the normal head range of motion reaches all four
-corners of a 1920x1080 screen and clicks (dwell) 32-px targets anywhere on it.
+corners of a 1920x1080 screen and clicks (dwell) 32-px targets anywhere on it, in
+joystick mode (tilt and nod: the mode made for a small range, and drift-free).
 
 Closed loop through the real chain: the simulated WISP's bytes -> decoder -> calibration
 -> fusion -> angles -> pointer -> dry-run screen; the simulated user sees the pointer
@@ -13,7 +14,6 @@ import json
 import os
 
 import numpy as np
-import pytest
 
 from hmi import live
 from hmi.feedback.events import EventStream
@@ -23,7 +23,7 @@ from hmi.profiles import schema
 from hmi.simulator.head_user import PointingUser
 from hmi.simulator.system import SimulationSettings, WispSystem
 
-NORMAL_REACH_DEG = (70.0, 50.0)  # turn and nod, either way, for an unimpaired adult
+NORMAL_REACH_DEG = (70.0, 50.0, 45.0)  # turn, nod, tilt, either way, unimpaired adult
 PROFILE = """
 schema = 1
 name = "Head pointer with dwell clicks"
@@ -32,10 +32,12 @@ id = 1
 site = "head"
 calibration = "calibrations/wisp-1.json"
 [pointer]
-mode = "rate"
+mode = "joystick"            # velocity from the angle: made for a small range
 sensor = 1
-dead_zone_dps = 4.0          # above this user's smoothed tremor
+joystick_dead_zone_deg = 3.0
+joystick_px_per_s_per_deg = 60.0
 dwell_s = 1.0
+max_speed_px_per_s = 3000.0
 dwell_radius_px = 10.0
 dwell_pause_s = 0.5
 [sensitivity]
@@ -44,17 +46,13 @@ screen_fraction_of_rom = 0.6   # the caregiver tuned it for a small range
 """
 
 
-@pytest.mark.xfail(strict=True, reason="not met yet: in rate mode this user needs slow "
-                   "re-centring at the range limit and loses targets to the 30 s limit (issue 6)")
 def test_a_user_with_30_percent_range_reaches_the_corners_and_clicks_32px_targets(tmp_path, monkeypatch):
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
-    reach = tuple(0.3 * r for r in NORMAL_REACH_DEG)  # 21 and 15 degrees either way
+    reach = tuple(0.3 * r for r in NORMAL_REACH_DEG)  # 21, 15 and 13.5 degrees either way
     rom_dir = tmp_path / "users" / "p" / "rom"
     rom_dir.mkdir(parents=True)
     axes = [{"name": n, "min_deg": -r, "max_deg": r, "comfortable_min_deg": -r,
-             "comfortable_max_deg": r, "repetitions": 3} for n, r in zip(("turn", "nod"), reach)]
-    axes.append({"name": "tilt", "min_deg": -10, "max_deg": 10, "comfortable_min_deg": -10,
-                 "comfortable_max_deg": 10, "repetitions": 3})
+             "comfortable_max_deg": r, "repetitions": 3} for n, r in zip(("turn", "nod", "tilt"), reach)]
     (rom_dir / "rom-head-20261213-080000.json").write_text(json.dumps({"axes": axes}))
     path = tmp_path / "dwell.toml"
     path.write_text(PROFILE)
@@ -67,7 +65,8 @@ def test_a_user_with_30_percent_range_reaches_the_corners_and_clicks_32px_target
              built.pipeline.pointer.settings.gain_y_px_per_deg)
     assert abs(gains[0] - 1920 / (0.6 * 42)) < 0.01  # from the ROM, not the profile
 
-    user = PointingUser(gains, [0.95 * r for r in reach], dead_zone_dps=4.0, seed=3)
+    user = PointingUser(gains, [0.95 * reach[2], 0.95 * reach[1]], dead_zone_dps=2.0, seed=3,
+                        joystick=(3.0, 60.0))
     system = WispSystem(SimulationSettings(n_wisps=1, seed=3), motions={1: user})
     decoder = StreamDecoder()
     rng = np.random.default_rng(7)
@@ -95,3 +94,5 @@ def test_a_user_with_30_percent_range_reaches_the_corners_and_clicks_32px_target
                     hits.append((target, round(t, 1)))
                     break
     assert [h[0] for h in hits] == targets, (hits, (backend.x_px, backend.y_px))
+    assert not events.counts["safety"]  # nothing was held or released on the way
+    print(f"pointing: {len(targets)} targets in {t:.1f} s of simulated time")

@@ -29,11 +29,11 @@ def test_examples_cover_the_documented_users():
 
 @pytest.mark.parametrize("edit, message", [
     (("gain_px_per_deg = 14.0", "gain_px_per_deg = 900.0"),
-     "line 35: pointer.gain_px_per_deg is 900.0; it must be between 0.1 and 200"),
+     "line 36: pointer.gain_px_per_deg is 900.0; it must be between 0.1 and 200"),
     (('site = "head"', 'site = "elbow"'), "line 7: sensors[0].site is 'elbow'; choose one of"),
     (('action = "click"\nbutton = "left"', 'action = "klick"\nbutton = "left"'),
      "line 17: bindings[0].action is 'klick'"),
-    (("dead_zone_dps = 2.5", "dead_zone_dps = 2.5\nspeed = 3"), "line 37: pointer.speed is not a field"),
+    (("dead_zone_dps = 2.5", "dead_zone_dps = 2.5\nspeed = 3"), "line 38: pointer.speed is not a field"),
     (("schema = 1", "schema = 2"), "schema 2; this wisp-hmi reads schema 1"),
     (("start_paused = true", "start_paused = yes"), "not valid TOML"),
     (('key = "enter"', 'key = ""'), "bindings[2] (circle -> key) needs key"),

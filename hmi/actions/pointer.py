@@ -5,7 +5,8 @@ moves it left and right, nodding (about its Y, chin down positive) down and up. 
 is smoothed with the 1-euro filter (tremor is fast and small, intent slow or large), a dead
 zone keeps it still below ``dead_zone_dps``, an acceleration curve makes slow motion fine
 and quick motion far, and the speed is capped. Joystick mode: velocity from the angle
-beyond a dead zone. Precision mode scales everything down. Dwell: resting within a radius
+beyond a dead zone - sideways from tilting (ear to shoulder) by default, because
+inclination is fixed by gravity and never drifts, or from turning. Precision mode scales everything down. Dwell: resting within a radius
 for ``dwell_s`` clicks, then waits ``dwell_pause_s`` and for the pointer to move away
 before it can click again. While a discrete gesture is under way the pointer is frozen,
 and when one is recognised it goes back to where it was before the gesture began.
@@ -36,6 +37,9 @@ class PointerSettings:
     dead_zone_dps: float = 2.0
     joystick_dead_zone_deg: float = 3.0
     joystick_px_per_s_per_deg: float = 60.0
+    joystick_x_from: str = "tilt"
+    """'tilt' (about the segment's X, drift-free: gravity fixes it) or 'turn' (about Z:
+    drifts slowly without the magnetometer)."""
     max_speed_px_per_s: float = 1500.0
     smoothing_min_cutoff_hz: float = 1.0
     smoothing_beta: float = 0.005
@@ -76,7 +80,8 @@ class PointerControl:
         s = self.settings
         gains = np.array([s.gain_x_px_per_deg, s.gain_y_px_per_deg])
         if s.mode == "joystick":
-            a = np.array([-angles_deg[0], angles_deg[1]])
+            x = angles_deg[2] if s.joystick_x_from == "tilt" else -angles_deg[0]
+            a = np.array([x, angles_deg[1]])
             size = float(np.hypot(*a))
             if size <= s.joystick_dead_zone_deg:
                 return np.zeros(2)

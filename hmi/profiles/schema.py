@@ -78,6 +78,8 @@ SECTIONS: dict[str, dict[str, Field]] = {
         "dead_zone_dps": Field(float, default=2.0, low=0.0, high=30.0),
         "joystick_dead_zone_deg": Field(float, default=3.0, low=0.0, high=30.0),
         "joystick_px_per_s_per_deg": Field(float, default=60.0, low=1.0, high=2000.0),
+        "joystick_x_from": Field(str, default="tilt", choices=("tilt", "turn"),
+                                 help="sideways from tilting (no drift) or turning"),
         "max_speed_px_per_s": Field(float, default=1500.0, low=10.0, high=20000.0),
         "smoothing_min_cutoff_hz": Field(float, default=1.0, low=0.05, high=20.0, help="1-euro filter"),
         "smoothing_beta": Field(float, default=0.005, low=0.0, high=10.0, help="1-euro filter"),

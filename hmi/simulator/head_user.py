@@ -16,26 +16,24 @@ from hmi.simulator.motion import MotionScript
 
 
 class HeadTrajectory(MotionScript):
-    """Turn and nod angles joined linearly between points; held after the last one."""
+    """Turn, nod and tilt angles joined linearly between points; held after the last one."""
 
-    def __init__(self, t_s=(0.0,), turn_deg=(0.0,), nod_deg=(0.0,)):
-        self.t_s = list(t_s)
-        self.turn_deg = list(turn_deg)
-        self.nod_deg = list(nod_deg)
+    def __init__(self):
+        self.t_s = [0.0]
+        self.points = [np.zeros(3)]
 
-    def append(self, t_s: float, turn_deg: float, nod_deg: float) -> None:
+    def append(self, t_s: float, turn_deg: float, nod_deg: float, tilt_deg: float = 0.0) -> None:
         self.t_s.append(t_s)
-        self.turn_deg.append(turn_deg)
-        self.nod_deg.append(nod_deg)
+        self.points.append(np.array([turn_deg, nod_deg, tilt_deg]))
 
     def angles_deg(self, t_s) -> np.ndarray:
+        """(n, 3) turn, nod, tilt (about the head's Z, Y, X), degrees."""
         t = np.asarray(t_s, dtype=float)
-        return np.column_stack([np.interp(t, self.t_s, self.turn_deg),
-                                np.interp(t, self.t_s, self.nod_deg)])
+        p = np.array(self.points)
+        return np.column_stack([np.interp(t, self.t_s, p[:, i]) for i in range(3)])
 
     def rotation(self, t_s):
-        a = self.angles_deg(t_s)
-        return Rotation.from_euler("ZYX", np.radians(np.column_stack([a, np.zeros(len(a))])))
+        return Rotation.from_euler("ZYX", np.radians(self.angles_deg(t_s)))
 
 
 DEMO_SCRIPT = (  # (start_s, what): head moves and gestures of the demo's user
@@ -72,7 +70,8 @@ def demo_session(seed: int, user: SimulatedUser | None = None,
 class PointingUser(MotionScript):
     """A person pointing with the head at targets on the screen, in closed loop.
 
-    Every frame they look at where the pointer was ``reaction_s`` ago and turn their head
+    In rate mode they turn and nod; in joystick mode they tilt and nod (``reach_deg`` is
+    then tilt and nod). Every frame they look at where the pointer was ``reaction_s`` ago and turn their head
     to bring it to the target (a proportional controller with their own rough idea of the
     gain, as people have). Their range of motion is limited to ``reach_deg`` (turn, nod)
     either way: at the limit they move their head back slowly, below the dead zone, so the
@@ -81,7 +80,10 @@ class PointingUser(MotionScript):
     """
 
     def __init__(self, gains_px_per_deg, reach_deg, dead_zone_dps: float, *, tremor_deg=0.3,
-                 reaction_s=0.15, time_constant_s=0.35, max_rate_dps=25.0, seed=0):
+                 reaction_s=0.15, time_constant_s=0.35, max_rate_dps=25.0, seed=0,
+                 joystick: tuple[float, float] | None = None):
+        """``joystick`` = (dead zone deg, px/s per deg) when the pointer is in joystick
+        mode: then the head is held at the angle whose velocity the user wants."""
         self.head = HeadTrajectory()
         self.gains = np.asarray(gains_px_per_deg, dtype=float)
         self.reach = np.asarray(reach_deg, dtype=float)
@@ -90,8 +92,11 @@ class PointingUser(MotionScript):
         self._angles = np.zeros(2)
         self._seen: list[tuple[float, np.ndarray]] = []
         rng = np.random.default_rng(seed)
-        self._tremor = (tremor_deg, rng.uniform(4, 8, 2), rng.uniform(0, 2 * np.pi, 2))
+        self._tremor = (tremor_deg, rng.uniform(4, 8, 3), rng.uniform(0, 2 * np.pi, 3))
         self._recentring = np.zeros(2, dtype=bool)
+        self.joystick = joystick
+        self._effort = 0.0
+        self._errors: list[tuple[float, float]] = []
 
     def angles_deg(self, t_s):
         base = self.head.angles_deg(t_s)
@@ -99,8 +104,7 @@ class PointingUser(MotionScript):
         return base + a * np.sin(2 * np.pi * f * np.asarray(t_s, dtype=float)[:, None] + ph)
 
     def rotation(self, t_s):
-        a = self.angles_deg(t_s)
-        return Rotation.from_euler("ZYX", np.radians(np.column_stack([a, np.zeros(len(a))])))
+        return Rotation.from_euler("ZYX", np.radians(self.angles_deg(t_s)))
 
     def see(self, t_s: float, pointer_px) -> None:
         self._seen.append((t_s, np.asarray(pointer_px, dtype=float)))
@@ -109,9 +113,11 @@ class PointingUser(MotionScript):
         """Decide the head motion for the next dt_s from what was seen reaction_s ago."""
         seen = [p for t, p in self._seen if t <= t_s - self.reaction_s]
         if not seen:
-            self.head.append(t_s + dt_s, *self._angles)
+            self.head.append(t_s + dt_s, 0.0, 0.0, 0.0)
             return
         error = np.asarray(target_px, dtype=float) - seen[-1]
+        if self.joystick is not None:
+            return self._plan_joystick(t_s, dt_s, error)
         # screen x right is a turn right (negative turn angle); screen y down is chin down
         wanted = np.array([-error[0] / self.gains[0], error[1] / self.gains[1]]) / self.tau
         rate = np.zeros(2)
@@ -128,4 +134,24 @@ class PointingUser(MotionScript):
         if self._recentring.any():  # one thing at a time: both axes drift home, slowly
             rate = -np.sign(self._angles) * self.dead_zone * 0.4
         self._angles = np.clip(self._angles + rate * dt_s, -self.reach, self.reach)
-        self.head.append(t_s + dt_s, *self._angles)
+        self.head.append(t_s + dt_s, *self._angles)  # turn, nod
+
+    def _plan_joystick(self, t_s: float, dt_s: float, error: np.ndarray) -> None:
+        dead_zone_deg, px_per_s_per_deg = self.joystick
+        speed = min(float(np.hypot(*error)) / self.tau, 1200.0)
+        distance = float(np.hypot(*error))
+        self._errors.append((t_s, distance))
+        if distance < 8.0:
+            wanted = np.zeros(2)  # there: back to neutral, inside the dead zone
+            self._effort = 0.0
+        else:
+            # not getting closer (the sensed neutral drifts a little): lean further
+            before = [d for t, d in self._errors if t <= t_s - 0.5]
+            if before and before[-1] - distance < 2.0:
+                self._effort = min(self._effort + 2.0 * dt_s, 6.0)
+            direction = np.array([error[0], error[1]]) / distance  # tilt right, chin down
+            wanted = direction * (dead_zone_deg + 0.3 + self._effort + speed / px_per_s_per_deg)
+        wanted = np.clip(wanted, -self.reach, self.reach)
+        step = np.clip(wanted - self._angles, -self.max_rate * dt_s, self.max_rate * dt_s)
+        self._angles = self._angles + step  # tilt, nod
+        self.head.append(t_s + dt_s, 0.0, self._angles[1], self._angles[0])
