@@ -51,8 +51,9 @@ def add_parsers(sub, sim_options) -> None:
                        "what it does; the output is dry-run unless --output says otherwise.")
     sim_options(p, default_wisps=3)
     p.add_argument("--seconds", type=float, default=None, help="stop after this long")
-    p.add_argument("--output", choices=NAMES, default="dry-run",
-                   help="dry-run (default) prints the actions; x11/uinput/auto really act")
+    p.add_argument("--output", choices=NAMES, default=None,
+                   help="default: x11 where a display is set (the pointer really moves), else "
+                   "dry-run, which prints the actions")
     p.add_argument("--record", metavar="LOG", default=None, help="also record the sensor stream")
     p.add_argument("--actions", metavar="FILE", default=None,
                    help="write the dry-run output (every op, moves included) to FILE")
@@ -64,8 +65,14 @@ def dispatch(args, console: Console) -> int:
     from hmi import live
 
     if args.job == "demo":
+        import os
+
+        output = args.output or ("x11" if os.environ.get("DISPLAY") else "dry-run")
+        if output != "dry-run":
+            console.print(f"the demo acts on this desktop ({output}): the pointer moves and "
+                          "clicks; Ctrl-C stops, --output dry-run only prints", markup=False)
         events = live.run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
-                                    output_name=args.output, record_path=args.record,
+                                    output_name=output, record_path=args.record,
                                     actions_path=args.actions, console=console,
                                     profile=args.profile)
         console.print(_summary(events), markup=False, highlight=False)

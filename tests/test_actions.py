@@ -212,8 +212,13 @@ def test_precision_mode_and_joystick():
     assert b == pytest.approx(a * s.precision_factor, rel=0.05)
     js = PointerControl(PointerSettings(mode="joystick", joystick_dead_zone_deg=3.0,
                                         joystick_px_per_s_per_deg=50), (1920, 1080))
-    angles = np.array([-8.0, 0.0, 0.0])  # turned right 8 deg: 5 beyond the dead zone
-    moves = [js.update(i / 40, np.zeros(3), angles) for i in range(41)]
+    tilted = np.array([0.0, 0.0, 8.0])  # right ear down 8 deg: 5 beyond the dead zone
+    moves = [js.update(i / 40, np.zeros(3), tilted) for i in range(41)]
+    assert sum(m[0] for m in moves) == pytest.approx(250, abs=10)
+    turner = PointerControl(PointerSettings(mode="joystick", joystick_x_from="turn",
+                                            joystick_px_per_s_per_deg=50), (1920, 1080))
+    turned = np.array([-8.0, 0.0, 0.0])  # turned right 8 deg
+    moves = [turner.update(i / 40, np.zeros(3), turned) for i in range(41)]
     assert sum(m[0] for m in moves) == pytest.approx(250, abs=10)
 
 

@@ -35,7 +35,7 @@ def _env(tmp_path):
 
 def test_replay_of_a_recorded_session_gives_the_same_actions_as_the_pty_run(tmp_path):
     log, actions = tmp_path / "demo.wlog", tmp_path / "actions.jsonl"
-    demo = subprocess.run([sys.executable, "-m", "hmi", "demo", "--seconds", "14", "--record",
+    demo = subprocess.run([sys.executable, "-m", "hmi", "demo", "--seconds", "14", "--output", "dry-run", "--record",
                            str(log), "--actions", str(actions)], capture_output=True, text=True,
                           timeout=120, env=_env(tmp_path))
     assert demo.returncode == 0, demo.stderr
@@ -121,7 +121,7 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
 def test_sigterm_releases_everything(tmp_path):
     profile, actions = tmp_path / "drag.toml", tmp_path / "actions.jsonl"
     profile.write_text(DRAG)
-    proc = subprocess.Popen([sys.executable, "-m", "hmi", "demo", "--profile", str(profile),
+    proc = subprocess.Popen([sys.executable, "-m", "hmi", "demo", "--output", "dry-run", "--profile", str(profile),
                              "--actions", str(actions)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
     deadline = time.monotonic() + 60
@@ -217,3 +217,57 @@ def test_every_bundled_profile_builds_or_says_what_is_missing(name, tmp_path, mo
         with pytest.raises(HmiError, match="hmi train"):
             live.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
                        events=EventStream(), simulated_seed=1)
+
+
+def _fast_run(tmp_path, monkeypatch, text, seconds=14.0, transform=None):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    profile = tmp_path / "p.toml"
+    profile.write_text(text)
+    out = io.StringIO()
+    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=seconds, realtime=False)
+
+    class Changed:
+        def __getattr__(self, name):
+            return getattr(source, name)
+
+        def poll(self, timeout_s):
+            batch = source.poll(timeout_s)
+            return transform(batch) if transform else batch
+
+    events = EventStream()
+    live.run_live(profile_path=str(profile), source=Changed(), backend=DryRunOutput(out),
+                  user="f", console=Console(file=io.StringIO()), events=events,
+                  simulated_seed=1, hotkeys=False, view=False)
+    return _discrete(out.getvalue().splitlines()), events
+
+
+def test_a_nod_clicks_where_the_user_was_pointing(tmp_path, monkeypatch):
+    (ops, all_ops), _ = _fast_run(tmp_path, monkeypatch, HEAD)
+    (_, unfrozen), _ = _fast_run(tmp_path / "b", monkeypatch,
+                                 HEAD.replace("freeze_during_gestures = true",
+                                              "freeze_during_gestures = false"))
+    click = ops[0]
+    assert click["t_s"] == 6.4 and click["button"] == "left"
+    before = [o for o in all_ops if o["op"] == "move" and o["t_s"] <= 5.5][-1]  # nod starts 5.5 s
+    assert abs(click["x_px"] - before["x_px"]) <= 5 and abs(click["y_px"] - before["y_px"]) <= 5
+    loose = [o for o in unfrozen if o["op"] == "button"][0]
+    assert loose["y_px"] - before["y_px"] > 100  # without the freeze the nod drags it down
+
+
+def test_low_battery_releases_and_pauses(tmp_path, monkeypatch):
+    import dataclasses
+
+    import numpy as np
+
+    def drain(batch):  # the head WISP's battery reads 3.40 V from 8 s on
+        blocks = tuple(dataclasses.replace(b, battery_v=np.where(b.t_s >= 8.0, 3.40, b.battery_v)
+                                           .astype(b.battery_v.dtype)) for b in batch.blocks)
+        return dataclasses.replace(batch, blocks=blocks)
+
+    (ops, _), events = _fast_run(tmp_path, monkeypatch, DRAG, transform=drain)
+    assert [(o["t_s"], o["button"], o["down"]) for o in ops] == [(6.4, "left", True),
+                                                                  (8.0, "left", False)]
+    modes = [e for e in events.recent if e["kind"] == "mode"]
+    assert modes[-1]["mode"] == "paused" and "low battery" in modes[-1]["why"]
+    assert "charge it" in modes[-1]["why"]

@@ -42,7 +42,7 @@ class PipelineSettings:
     low_battery_v: float = 3.45
     freeze_probability: float = 0.35
     """The pointer stops while the recogniser gives a gesture at least this probability."""
-    rewind_s: float = 0.5
+    rewind_s: float = 1.0
     """On a gesture, the pointer goes back to where it was this long before the first
     window that saw the gesture coming."""
     freeze_during_gestures: bool = True
@@ -99,10 +99,10 @@ class LivePipeline:
         self._mark(float("nan"))
 
     def _battery(self, block) -> None:
-        low = float(np.min(block.battery_v)) < self.settings.low_battery_v
-        if low and not self._low_battery and block.sensor_id in self.watched:
+        below = block.battery_v < self.settings.low_battery_v
+        if below.any() and not self._low_battery and block.sensor_id in self.watched:
             self._low_battery = True
-            t = float(block.t_s[-1])
+            t = float(block.t_s[int(np.argmax(below))])
             self.engine.release_all(f"low battery on sensor {block.sensor_id}", t)
             self.engine.pause(t, f"low battery on sensor {block.sensor_id} "
                               f"({float(np.min(block.battery_v)):.2f} V): charge it")
