@@ -108,7 +108,7 @@ def default_recording_path(user: str) -> str:
     return str(folder / time.strftime("%Y%m%d-%H%M%S.wlog"))
 
 
-def run_demo(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: float,
+def run_monitor(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: float,
              byte_error_rate: float, record_path: str | None, console: Console) -> StreamResult:
     """Simulated WISPs on a pseudo-terminal -> the real serial reader -> decoder -> view."""
     settings = SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
@@ -126,7 +126,7 @@ def run_demo(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: flo
         source = source_for_url(port.path)
         writer = LogWriter(record_path, source=port.path) if record_path else None
         try:
-            return stream(source, console=console, title="wisp-hmi demo: simulated WISPs",
+            return stream(source, console=console, title="wisp-hmi monitor: simulated WISPs",
                           seconds=seconds, sinks=[_log_sink(writer, source)] if writer else [])
         finally:
             hardware_stop.set()

@@ -150,7 +150,7 @@ def _dispatch(args, console: Console) -> int:
 
         return dispatch(args, console)
     if args.job == "monitor":
-        app.run_demo(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
+        app.run_monitor(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
                      packet_loss=args.loss, byte_error_rate=args.corrupt,
                      record_path=args.record, console=console)
     if args.job == "simulate":

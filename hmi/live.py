@@ -292,7 +292,6 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
                   profile: str = DEFAULT_PROFILE, user: str = "demo") -> EventStream:
     """The live pipeline on the embedded default: a simulated user on a simulated base
     station (pseudo-terminal, the real reader), the bundled model, the default profile."""
-    import sys
     import tempfile
     import threading
 
@@ -307,9 +306,10 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
     events = EventStream([lambda e: console.print(describe(e), markup=False, highlight=False)
                           if e["kind"] != "status" else None])
     actions = open(actions_path, "w", encoding="utf-8") if actions_path else None
-    if output_name == "dry-run":
-        backend = open_output("dry-run", dry_run_stream=actions or _Echo(console))
-        backend._moves = False if actions is None else True
+    if output_name == "dry-run":  # on the console without the moves; to --actions with them
+        from hmi.output.dry_run import DryRunOutput
+
+        backend = DryRunOutput(actions or _Echo(console), moves=actions is not None)
     else:
         backend = open_output(output_name)
     with tempfile.TemporaryDirectory(prefix="wisp-demo-") as folder:
@@ -330,7 +330,7 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
             return run_live(profile_path=resolve_profile(profile, user), source=_Tee(source, sink),
                             backend=backend, user=user, console=console, events=events,
                             seconds=seconds, simulated_seed=seed,
-                            hotkeys=output_name != "dry-run" and sys.platform != "emscripten")
+                            hotkeys=output_name != "dry-run")
         finally:
             hardware_stop.set()
             hardware.join(timeout=2.0)

@@ -115,6 +115,7 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
     assert (b, down, b2, up) == ("left", True, "left", False)
     silence_started = max(t for t in last_data if t < t_up)
     assert t_up - silence_started <= 0.25, t_up - silence_started
+    print(f"dropout: button released {1000 * (t_up - silence_started):.0f} ms after the last data")
     assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
 
 
