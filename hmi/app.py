@@ -108,26 +108,24 @@ def default_recording_path(user: str) -> str:
     return str(folder / time.strftime("%Y%m%d-%H%M%S.wlog"))
 
 
-def run_monitor(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: float,
-             byte_error_rate: float, record_path: str | None, console: Console) -> StreamResult:
-    """Simulated WISPs on a pseudo-terminal -> the real serial reader -> decoder -> view."""
-    settings = SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
-                                  byte_error_rate=byte_error_rate)
+@contextmanager
+def simulated_base_station(system: WispSystem, record_path: str | None, console: Console):
+    """A simulated base station on a pseudo-terminal, streaming in real time from when a
+    reader opens it. Yields (port, source for its path, sinks: the --record log's or none);
+    stops the streamer, closes the port and the log at the end."""
     with tempfile.TemporaryDirectory(prefix="wisp-demo-") as folder:
-        port = PseudoTerminalPort(os.path.join(folder, "base-station"))
+        link = os.path.join(folder, "base-station")
+        writer = LogWriter(record_path, source=link) if record_path else None  # refuses first
+        port = PseudoTerminalPort(link)
         port.open()
-        streamer = RealTimeStreamer(WispSystem(settings), port)
+        streamer = RealTimeStreamer(system, port)
         hardware_stop = threading.Event()
         hardware = threading.Thread(target=streamer.run, args=(hardware_stop,),
                                     name="simulated-base-station", daemon=True)
         hardware.start()
-        console.print(f"simulated base station with {n_wisps} WISPs on {port.device} "
-                      f"(link {port.path}); Ctrl-C stops")
         source = source_for_url(port.path)
-        writer = LogWriter(record_path, source=port.path) if record_path else None
         try:
-            return stream(source, console=console, title="wisp-hmi monitor: simulated WISPs",
-                          seconds=seconds, sinks=[_log_sink(writer, source)] if writer else [])
+            yield port, source, [_log_sink(writer, source)] if writer else []
         finally:
             hardware_stop.set()
             hardware.join(timeout=2.0)
@@ -135,6 +133,18 @@ def run_monitor(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: 
             if writer:
                 writer.close(source.counters, time.monotonic())
                 console.print(f"recorded to {record_path}")
+
+
+def run_monitor(*, seconds: float | None, n_wisps: int, seed: int, packet_loss: float,
+                byte_error_rate: float, record_path: str | None, console: Console) -> StreamResult:
+    """Simulated WISPs on a pseudo-terminal -> the real serial reader -> decoder -> view."""
+    settings = SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
+                                  byte_error_rate=byte_error_rate)
+    with simulated_base_station(WispSystem(settings), record_path, console) as (port, source, sinks):
+        console.print(f"simulated base station with {n_wisps} WISPs on {port.device} "
+                      f"(link {port.path}); Ctrl-C stops")
+        return stream(source, console=console, title="wisp-hmi monitor: simulated WISPs",
+                      seconds=seconds, sinks=sinks)
 
 
 def run_record(*, url: str, out: str | None, user: str, seconds: float | None, force: bool,

@@ -190,8 +190,9 @@ def status_line(built: Built, events: EventStream) -> str:
 def run_live(*, profile_path: str, source: Source, backend, user: str, console: Console,
              events: EventStream, seconds: float | None = None,
              simulated_seed: int | None = None, hotkeys: bool = True, view: bool = True,
-             stop=None) -> EventStream:
-    """Run until the source ends (or seconds, Ctrl-C, SIGTERM, emergency stop)."""
+             stop=None, sinks=()) -> EventStream:
+    """Run until the source ends (or seconds, Ctrl-C, SIGTERM, emergency stop). ``sinks``
+    also get every batch (the demo's --record log)."""
     import threading
 
     profile = schema.load(profile_path)
@@ -226,7 +227,7 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
             _maybe_reload(state, profile_path, user, backend, events, simulated_seed, console)
 
     try:
-        stream(source, console=console, title="wisp-hmi", seconds=seconds, sinks=[step],
+        stream(source, console=console, title="wisp-hmi", seconds=seconds, sinks=[step, *sinks],
                stop=stop, view=view, poll_s=_POLL_S,
                render=lambda now: status_line(state["built"], events))
     except BaseException as exc:
@@ -292,54 +293,28 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
                   profile: str = DEFAULT_PROFILE, user: str = "demo") -> EventStream:
     """The live pipeline on the embedded default: a simulated user on a simulated base
     station (pseudo-terminal, the real reader), the bundled model, the default profile."""
-    import tempfile
-    import threading
-
-    from hmi.app import _log_sink
-    from hmi.feedback.events import EventStream
-    from hmi.io.recording import LogWriter
-    from hmi.io.sources import source_for_url
+    from hmi.app import simulated_base_station
     from hmi.output.choose import open_output
-    from hmi.simulator.pty_port import PseudoTerminalPort
-    from hmi.simulator.streamer import RealTimeStreamer
+    from hmi.output.dry_run import DryRunOutput
 
     events = EventStream([lambda e: console.print(describe(e), markup=False, highlight=False)
                           if e["kind"] != "status" else None])
     actions = open(actions_path, "w", encoding="utf-8") if actions_path else None
-    if output_name == "dry-run":  # on the console without the moves; to --actions with them
-        from hmi.output.dry_run import DryRunOutput
-
-        backend = DryRunOutput(actions or _Echo(console), moves=actions is not None)
-    else:
-        backend = open_output(output_name)
-    with tempfile.TemporaryDirectory(prefix="wisp-demo-") as folder:
-        port = PseudoTerminalPort(os.path.join(folder, "base-station"))
-        port.open()
-        streamer = RealTimeStreamer(demo_system(seed, n_wisps), port)
-        hardware_stop = threading.Event()
-        hardware = threading.Thread(target=streamer.run, args=(hardware_stop,),
-                                    name="simulated-base-station", daemon=True)
-        hardware.start()
-        console.print(f"simulated base station with {n_wisps} WISPs on {port.device}; WISP 1 "
-                      f"is on the demo user's head; output {backend.name}; Ctrl-C stops",
-                      markup=False, highlight=False)
-        source = source_for_url(port.path)
-        writer = LogWriter(record_path, source=port.path, overwrite=True) if record_path else None
-        sink = _log_sink(writer, source) if writer else None
-        try:
-            return run_live(profile_path=resolve_profile(profile, user), source=_Tee(source, sink),
+    try:  # dry-run: on the console without the moves; to --actions with them
+        backend = DryRunOutput(actions or _Echo(console), moves=actions is not None) \
+            if output_name == "dry-run" else open_output(output_name)
+        with simulated_base_station(demo_system(seed, n_wisps), record_path, console) as (
+                port, source, sinks):
+            console.print(f"simulated base station with {n_wisps} WISPs on {port.device}; "
+                          f"WISP 1 is on the demo user's head; output {backend.name}; Ctrl-C "
+                          "stops", markup=False, highlight=False)
+            return run_live(profile_path=resolve_profile(profile, user), source=source,
                             backend=backend, user=user, console=console, events=events,
-                            seconds=seconds, simulated_seed=seed,
+                            seconds=seconds, simulated_seed=seed, sinks=sinks,
                             hotkeys=output_name != "dry-run")
-        finally:
-            hardware_stop.set()
-            hardware.join(timeout=2.0)
-            port.close()
-            if writer:
-                writer.close(source.counters, time.monotonic())
-                console.print(f"recorded to {record_path}")
-            if actions:
-                actions.close()
+    finally:
+        if actions:
+            actions.close()
 
 
 class _Echo:
@@ -355,19 +330,3 @@ class _Echo:
 
     def flush(self) -> None:
         pass
-
-
-class _Tee:
-    """A source whose batches are also given to a sink (the demo's --record log)."""
-
-    def __init__(self, source: Source, sink):
-        self._source, self._sink = source, sink
-
-    def __getattr__(self, name):
-        return getattr(self._source, name)
-
-    def poll(self, timeout_s: float):
-        batch = self._source.poll(timeout_s)
-        if self._sink is not None:
-            self._sink(batch, time.monotonic())
-        return batch
