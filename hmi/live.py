@@ -118,8 +118,8 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
         model_path = BUNDLED_MODEL if profile["model"]["path"] == "default" else \
             Path(user_paths(user).folder / profile["model"]["path"])
         recognizer = StreamRecognizer(GestureModel(str(model_path)), RECOGNISER_CHANNELS,
-                                      f"sensor {model_sensor}") if profile["bindings"] or \
-            safety["pause_gesture"] else None
+                                      f"sensor {model_sensor}", keep_history=False) \
+            if profile["bindings"] or safety["pause_gesture"] else None
         stages = (StreamCalibrator(cals), fusion, angles, recognizer)
     calibrator, fusion, angles, recognizer = stages
     if recognizer is not None:

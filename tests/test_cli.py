@@ -144,7 +144,7 @@ def test_record_default_path_is_in_the_users_folder(tmp_path, capsys, monkeypatc
     assert len(logs) == 1 and read_log(str(logs[0])).blocks
 
 
-def test_demo_runs_and_shows_every_sensor(tmp_path):
+def test_monitor_runs_and_shows_every_sensor(tmp_path):
     log = tmp_path / "demo.wlog"
     proc = subprocess.run([sys.executable, "-m", "hmi", "monitor", "--seconds", "3", "--wisps",
                            "4", "--record", str(log)], capture_output=True, text=True, timeout=60)
@@ -162,3 +162,19 @@ def test_every_job_has_help(capsys):
         assert exit_info.value.code == 0
         text = capsys.readouterr().out
         assert text.startswith(f"usage: hmi {job}") and len(text.split("\n\n")[1]) > 40
+
+
+def test_run_says_what_is_missing(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    code, _, err = run(capsys, "run", "--profile", "no-such-profile", "--source", "sim:")
+    assert code == 2 and "no profile 'no-such-profile'" in err and "head-mouse" in err
+    code, _, err = run(capsys, "run", "--profile", "head-mouse", "--source", "sim:?seconds=1",
+                       "--output", "dry-run", "--no-hotkeys")
+    assert code == 2 and "sensor 1 has no calibration" in err and "hmi calibrate" in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text('schema = 1\nname = "x"\n[pointer]\ngain_px_per_deg = "fast"\n')
+    code, _, err = run(capsys, "run", "--profile", str(bad), "--source", "sim:")
+    assert code == 2 and "line 4: pointer.gain_px_per_deg must be float" in err
+    monkeypatch.setenv("WISP_HMI_OUTPUT", "wayland")
+    code, _, err = run(capsys, "run", "--profile", "head-mouse", "--source", "sim:")
+    assert code == 2 and "unknown output 'wayland' (from WISP_HMI_OUTPUT)" in err

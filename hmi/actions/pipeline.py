@@ -66,7 +66,6 @@ class LivePipeline:
         self._peaks: deque[tuple[float, float]] = deque(maxlen=200)
         self._activity_since: float | None = None
         self._after_event = False
-        self._n_probs = 0
 
     @property
     def watched(self) -> set[int]:
@@ -132,9 +131,8 @@ class LivePipeline:
         """Freeze the pointer while the recogniser sees a gesture coming. After a gesture
         fired, the windows still hold it for a while: no freeze until they are clear; and
         a freeze that no gesture ends is let go after ``max_freeze_s``."""
-        probs, times = self.recognizer.probabilities, self.recognizer.window_times
         rest = self.recognizer.model.labels.index(REST)
-        for t, p in zip(times[self._n_probs:], probs[self._n_probs:]):
+        for t, p in self.recognizer.recent:
             busy = 1.0 - float(p[rest]) >= self.settings.freeze_probability
             if not busy:
                 self._activity_since, self._after_event = None, False
@@ -142,8 +140,6 @@ class LivePipeline:
                 self._activity_since = t
             if self._activity_since is not None and t - self._activity_since > self.settings.max_freeze_s:
                 self._activity_since, self._after_event = None, True
-        del probs[:-10], times[:-10]  # the recogniser keeps them for evaluation; not here
-        self._n_probs = len(probs)
         if self.pointer is not None and self.settings.freeze_during_gestures:
             self.pointer.frozen = self._activity_since is not None
 

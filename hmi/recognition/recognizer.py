@@ -17,7 +17,9 @@ from hmi.recognition.postprocess import GestureEvent, PostProcessor
 
 class StreamRecognizer:
     def __init__(self, model: GestureModel, channels: list[str], where: str = "the stream",
-                 post: PostProcessor | None = None):
+                 post: PostProcessor | None = None, keep_history: bool = True):
+        """``keep_history``: keep every window's time and probabilities (for evaluation);
+        a live run only needs ``recent``, the windows of the last :meth:`process` call."""
         self.model = model
         self._columns = select_channels(channels, model.spec, where)
         self.post = post or PostProcessor(model.labels, model.thresholds)
@@ -26,9 +28,12 @@ class StreamRecognizer:
         self._next_end: float | None = None
         self.window_times: list[float] = []
         self.probabilities: list[np.ndarray] = []
+        self.recent: list[tuple[float, np.ndarray]] = []
+        self._keep = keep_history
 
     def process(self, t_s: np.ndarray, x: np.ndarray) -> list[GestureEvent]:
         """Feed samples (t_s increasing; x with the stream's channels); returns new events."""
+        self.recent = []
         x = np.asarray(x, dtype=float)[:, self._columns]
         keep = np.all(np.isfinite(x), axis=1)
         if not keep.all():
@@ -65,8 +70,10 @@ class StreamRecognizer:
         probs = self.model.predict(np.stack(feats))
         events = []
         for end, p in zip(used, probs):
-            self.window_times.append(end)
-            self.probabilities.append(p)
+            self.recent.append((end, p))
+            if self._keep:
+                self.window_times.append(end)
+                self.probabilities.append(p)
             event = self.post(end, p)
             if event is not None:
                 events.append(event)
