@@ -248,8 +248,9 @@ def test_a_nod_clicks_where_the_user_was_pointing(tmp_path, monkeypatch):
     (_, unfrozen), _ = _fast_run(tmp_path / "b", monkeypatch,
                                  HEAD.replace("freeze_during_gestures = true",
                                               "freeze_during_gestures = false"))
-    click = ops[0]
+    click, release = ops[0], ops[1]
     assert click["t_s"] == 6.4 and click["button"] == "left"
+    assert (release["x_px"], release["y_px"]) == (click["x_px"], click["y_px"])  # no drag
     before = [o for o in all_ops if o["op"] == "move" and o["t_s"] <= 5.5][-1]  # nod starts 5.5 s
     assert abs(click["x_px"] - before["x_px"]) <= 5 and abs(click["y_px"] - before["y_px"]) <= 5
     loose = [o for o in unfrozen if o["op"] == "button"][0]

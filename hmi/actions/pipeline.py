@@ -47,6 +47,9 @@ class PipelineSettings:
     window that saw the gesture coming."""
     freeze_during_gestures: bool = True
     max_freeze_s: float = 2.5
+    settle_s: float = 0.8
+    """After a gesture fires, the pointer stays still this long: the rest of the gesture
+    (detection comes before its end) must not drag a click that is being held."""
 
 
 class LivePipeline:
@@ -66,6 +69,7 @@ class LivePipeline:
         self._peaks: deque[tuple[float, float]] = deque(maxlen=200)
         self._activity_since: float | None = None
         self._after_event = False
+        self._settle_until = float("-inf")
 
     @property
     def watched(self) -> set[int]:
@@ -140,8 +144,10 @@ class LivePipeline:
                 self._activity_since = t
             if self._activity_since is not None and t - self._activity_since > self.settings.max_freeze_s:
                 self._activity_since, self._after_event = None, True
+
+    def _set_frozen(self, t_s: float) -> None:
         if self.pointer is not None and self.settings.freeze_during_gestures:
-            self.pointer.frozen = self._activity_since is not None
+            self.pointer.frozen = self._activity_since is not None or t_s < self._settle_until
 
     def _pointer(self, angles, events) -> None:
         pending = sorted(events, key=lambda e: e.t_s)
@@ -150,6 +156,7 @@ class LivePipeline:
             while pending and pending[0].t_s <= t:
                 self._event(pending.pop(0))
             self.engine.advance(float(t))
+            self._set_frozen(float(t))
             dx, dy, dwell = self.pointer.update(float(t), rate, angle, self.engine.pointer_active)
             output.move(dx, dy, float(t))
             if dwell:
@@ -163,7 +170,7 @@ class LivePipeline:
             dx, dy = self.pointer.rewind_to(since - self.settings.rewind_s)
             self.engine.output.move(dx, dy, event.t_s)
             self._activity_since, self._after_event = None, True
-            self.pointer.frozen = False
+            self._settle_until = event.t_s + self.settings.settle_s
         peak = max((p for t, p in self._peaks if event.t_s - 2.0 <= t <= event.t_s), default=0.0)
         self.engine.handle(event, float(peak))
 
