@@ -9,7 +9,6 @@ from __future__ import annotations
 import glob
 import json
 import os
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -96,7 +95,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     recogniser) carries the running ones over on a profile reload."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
-    from hmi.fusion.orientation import FusionStage, FusionSettings
+    from hmi.fusion.orientation import FusionSettings, FusionStage
     from hmi.recognition.onnx_model import GestureModel
     from hmi.recognition.recognizer import StreamRecognizer
 

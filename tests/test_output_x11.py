@@ -111,7 +111,7 @@ def test_pipeline_drives_x11_through_xtest(xvfb, tmp_path, monkeypatch):
 
 
 def test_pynput_backend_and_global_hotkey_under_x11(xvfb):
-    from Xlib import X, XK, display
+    from Xlib import XK, X, display
     from Xlib.ext import xtest
 
     from hmi.errors import OutputError

@@ -31,7 +31,7 @@ class X11Output:
 
     def __init__(self, display_name: str | None = None):
         try:
-            from Xlib import X, XK, display, error
+            from Xlib import XK, X, display, error
             from Xlib.ext import xtest
         except ImportError:  # pragma: no cover - python-xlib is a dependency on Linux
             raise OutputError("python-xlib is not installed: pip install python-xlib") from None
