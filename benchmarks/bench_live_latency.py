@@ -2,10 +2,12 @@
 
     .venv/bin/python benchmarks/bench_live_latency.py [--seconds 60] [--seed 1]
 
-A simulated base station streams 15 WISPs on a pseudo-terminal, in real time, read by the
+A simulated base station streams 15 WISPs on a pseudo-terminal, in real time, from its own
+process (as real hardware would: nothing of it shares the measured process), read by the
 real serial reader. The profile uses all 15 (each calibrated, fused and turned into
 angles); WISP 1 is the demo user's head, whose gestures the bundled model recognises and
-whose motion moves the pointer. The output is the dry-run backend (what a real backend
+whose motion moves the pointer; every gesture of its script is bound (circle and shake to
+keys, without confirmation or pause, for more actions to measure). The output is the dry-run backend (what a real backend
 adds is one system call). Latency: host time from the arrival of the last sample of the
 block that caused an action (the reader's read) to the action leaving the backend.
 Reported apart: the recogniser's inherent delay (event time minus the end of the gesture,
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import multiprocessing
 import os
 import tempfile
 import threading
@@ -46,6 +49,17 @@ class TimedOutput(DryRunOutput):
             self.move_ms.append((time.monotonic() - self.events.block_host_s) * 1000)
 
 
+def base_station(link: str, seed: int, repeats: int, seconds: float) -> None:
+    """The simulated base station, in a process of its own."""
+    port = PseudoTerminalPort(link)
+    port.open()
+    stop = threading.Event()
+    try:
+        RealTimeStreamer(live.demo_system(seed, 15, repeats=repeats), port).run(stop, seconds)
+    finally:
+        port.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -57,28 +71,31 @@ def main() -> None:
     text = open(os.path.join(live.BUNDLED_PROFILES, "head-mouse.toml"), encoding="utf-8").read()
     extra = "".join(f'\n[[sensors]]\nid = {i}\nsite = "sensor"\ncalibration = '
                     f'"calibrations/wisp-{i}.json"\n' for i in range(2, 16))
+    text = text.replace("[model]", extra.lstrip() + "\n[model]", 1)
+    # every gesture of the script acts (more actions to measure): no confirmation, no pause
+    text = text.replace("confirm = true", "").replace('pause_gesture = "shake"', "")
+    text += '\n[[bindings]]\ngesture = "shake"\naction = "key"\nkey = "space"\n'
     with open(profile, "w", encoding="utf-8") as fh:
-        fh.write(text.replace("[model]", extra.lstrip() + "\n[model]", 1))
-    port = PseudoTerminalPort(os.path.join(home, "base-station"))
-    port.open()
+        fh.write(text)
+    link = os.path.join(home, "base-station")
     repeats = int(args.seconds // 30) + 1
-    streamer = RealTimeStreamer(live.demo_system(args.seed, 15, repeats=repeats), port)
-    stop = threading.Event()
-    hardware = threading.Thread(target=streamer.run, args=(stop,), daemon=True)
+    hardware = multiprocessing.get_context("spawn").Process(
+        target=base_station, args=(link, args.seed, repeats, args.seconds + 30.0), daemon=True)
     hardware.start()
+    while not os.path.exists(link):
+        time.sleep(0.05)
     events = EventStream()
     backend = TimedOutput(events)
     recognised = []
     events.add_sink(lambda e: recognised.append(e) if e["kind"] == "recognised" else None)
     cpu0, wall0 = time.process_time(), time.monotonic()
     try:
-        live.run_live(profile_path=profile, source=source_for_url(port.path), backend=backend,
+        live.run_live(profile_path=profile, source=source_for_url(link), backend=backend,
                       user="bench", console=Console(file=io.StringIO()), events=events,
                       seconds=args.seconds, simulated_seed=args.seed, hotkeys=False, view=False)
     finally:
-        stop.set()
+        hardware.terminate()
         hardware.join(timeout=3)
-        port.close()
     cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
     _, performances = demo_session(args.seed, repeats=repeats)
     ends = np.array([p.start_s + p.duration_s for p in performances])
@@ -94,7 +111,7 @@ def main() -> None:
           f"p99 {np.percentile(mv, 99):.2f} ms")
     print(f"recogniser's inherent delay (event - gesture end, sensor clock): p50 "
           f"{np.median(delays):+.2f} s over {len(delays)} gestures (not processing time)")
-    print(f"whole process (reader thread + pipeline + simulator thread): {cpu * 100:.0f}% of one core")
+    print(f"the wisp-hmi process (reader thread + pipeline): {cpu * 100:.0f}% of one core")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ emergency stop or an exception in any stage - everything held is released."""
 
 from __future__ import annotations
 
+import gc
 import glob
 import json
 import os
@@ -225,24 +226,26 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
             state["checked"] = t
             _maybe_reload(state, profile_path, user, backend, events, simulated_seed, console)
 
+    # what is built (model, calibrations, filters) stays: out of the collector's way, so
+    # that a full collection does not stall an action (bench_live_latency: 20-40 ms spikes)
+    gc.collect()
+    gc.freeze()
+    reason = "exit"
     try:
         stream(source, console=console, title="wisp-hmi", seconds=seconds, sinks=[step, *sinks],
                stop=stop, view=view, poll_s=_POLL_S,
                render=lambda now: status_line(state["built"], events))
     except BaseException as exc:
+        reason = f"crash: {type(exc).__name__}: {exc}"
+        raise
+    finally:
         b = state["built"]
         try:
-            b.output.close(f"crash: {type(exc).__name__}: {exc}", b.pipeline.engine.now_s)
+            b.output.close(reason, b.pipeline.engine.now_s)
         finally:
+            gc.unfreeze()
             if keys:
                 keys.stop()
-        raise
-    b = state["built"]
-    try:
-        b.output.close("exit", b.pipeline.engine.now_s)
-    finally:
-        if keys:
-            keys.stop()
     return events
 
 
