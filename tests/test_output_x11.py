@@ -13,9 +13,13 @@ import time
 import pytest
 from rich.console import Console
 
-pytestmark = pytest.mark.skipif(
-    shutil.which("Xvfb") is None and not os.environ.get("CI"),
-    reason="Xvfb is not installed (sudo apt-get install xvfb); CI installs it")
+pytestmark = [
+    pytest.mark.skipif(shutil.which("Xvfb") is None and not os.environ.get("CI"),
+                       reason="Xvfb is not installed (sudo apt-get install xvfb); CI installs it"),
+    # pynput's listener thread flushes a closed X connection while it shuts down (after the
+    # hotkey has fired and the listener was stopped); its own cleanup, not ours
+    pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning"),
+]
 
 
 @pytest.fixture(scope="module")

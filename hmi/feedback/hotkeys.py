@@ -34,6 +34,7 @@ class Hotkeys:
 
     def stop(self) -> None:
         self._listener.stop()
+        self._listener.join(timeout=2.0)
 
 
 def start_hotkeys(bindings: dict[str, str]) -> tuple[Hotkeys | None, str]:
