@@ -74,7 +74,8 @@ def dispatch(args, console: Console) -> int:
         events = live.run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
                                     output_name=output, record_path=args.record,
                                     actions_path=args.actions, console=console,
-                                    profile=args.profile)
+                                    profile=args.profile, packet_loss=args.loss,
+                                    byte_error_rate=args.corrupt)
         console.print(_summary(events), markup=False, highlight=False)
         return 0
     from hmi.feedback.events import EventStream, describe, json_lines_sink

@@ -280,19 +280,22 @@ def _maybe_reload(state, path, user, backend, events, simulated_seed, console) -
     events({"kind": "status", "t_s": t, "what": "profile reloaded", "why": path})
 
 
-def demo_system(seed: int, n_wisps: int, repeats: int = 20):
+def demo_system(seed: int, n_wisps: int, repeats: int = 20, packet_loss: float = 0.0,
+                byte_error_rate: float = 0.0):
     """WISP 1 on the demo user's head (the script again and again); the others worn by
     people going about their day, for the load."""
     from hmi.simulator.head_user import demo_session
     from hmi.simulator.system import SimulationSettings, WispSystem
 
     motion, _ = demo_session(seed, repeats=repeats)
-    return WispSystem(SimulationSettings(n_wisps=n_wisps, seed=seed), motions={1: motion})
+    return WispSystem(SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
+                                         byte_error_rate=byte_error_rate), motions={1: motion})
 
 
 def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name: str,
                   record_path: str | None, actions_path: str | None, console: Console,
-                  profile: str = DEFAULT_PROFILE, user: str = "demo") -> EventStream:
+                  profile: str = DEFAULT_PROFILE, user: str = "demo", packet_loss: float = 0.0,
+                  byte_error_rate: float = 0.0) -> EventStream:
     """The live pipeline on the embedded default: a simulated user on a simulated base
     station (pseudo-terminal, the real reader), the bundled model, the default profile."""
     from hmi.app import simulated_base_station
@@ -305,7 +308,9 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
     try:  # dry-run: on the console without the moves; to --actions with them
         backend = DryRunOutput(actions or _Echo(console), moves=actions is not None) \
             if output_name == "dry-run" else open_output(output_name)
-        with simulated_base_station(demo_system(seed, n_wisps), record_path, console) as (
+        system = demo_system(seed, n_wisps, packet_loss=packet_loss,
+                             byte_error_rate=byte_error_rate)
+        with simulated_base_station(system, record_path, console) as (
                 port, source, sinks):
             console.print(f"simulated base station with {n_wisps} WISPs on {port.device}; "
                           f"WISP 1 is on the demo user's head; output {backend.name}; Ctrl-C "

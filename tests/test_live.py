@@ -220,13 +220,14 @@ def test_every_bundled_profile_builds_or_says_what_is_missing(name, tmp_path, mo
                        events=EventStream(), simulated_seed=1)
 
 
-def _fast_run(tmp_path, monkeypatch, text, seconds=14.0, transform=None):
+def _fast_run(tmp_path, monkeypatch, text, seconds=14.0, transform=None, loss=0.0):
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
     tmp_path.mkdir(parents=True, exist_ok=True)
     profile = tmp_path / "p.toml"
     profile.write_text(text)
     out = io.StringIO()
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=seconds, realtime=False)
+    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1, packet_loss=loss),
+                             seconds=seconds, realtime=False)
 
     class Changed:
         def __getattr__(self, name):
@@ -273,3 +274,10 @@ def test_low_battery_releases_and_pauses(tmp_path, monkeypatch):
     modes = [e for e in events.recent if e["kind"] == "mode"]
     assert modes[-1]["mode"] == "paused" and "low battery" in modes[-1]["why"]
     assert "charge it" in modes[-1]["why"]
+
+
+def test_radio_losses_do_not_change_what_is_done(tmp_path, monkeypatch):
+    (ops, _), events = _fast_run(tmp_path, monkeypatch, HEAD, loss=0.05)
+    assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False),
+                                                       ("right", True), ("right", False)]
+    assert not events.counts["safety"]  # 50-ms gaps are not a dropout
