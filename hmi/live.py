@@ -61,7 +61,15 @@ def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
 class Built:
     pipeline: LivePipeline
     output: SafeOutput
+    profile: dict
     notes: list[str] = field(default_factory=list)
+
+    def same_stages(self, profile: dict) -> bool:
+        """A reload keeps the running stages (calibration, fusion, neutral pose, recogniser)
+        when the sensors and the model are what they were."""
+        return all(profile[k] == self.profile[k] for k in ("sensors", "model")) and \
+            bool(profile["bindings"] or profile["safety"]["pause_gesture"]) == \
+            (self.pipeline.recognizer is not None)
 
 
 def _calibrations(profile: dict, user: str, simulated_seed: int | None):
@@ -167,7 +175,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     pipeline = LivePipeline(settings=settings, calibrator=calibrator, fusion=fusion,
                             angles=angles, recognizer=recognizer, pointer=pointer,
                             engine=engine, report=events, mark=events.mark)
-    return Built(pipeline, output, notes)
+    return Built(pipeline, output, profile, notes)
 
 
 def status_line(built: Built, events: EventStream) -> str:
@@ -264,18 +272,19 @@ def _maybe_reload(state, path, user, backend, events, simulated_seed, console) -
     try:
         profile = schema.load(path)
         p = old.pipeline
+        keep = old.same_stages(profile)
         new = build(profile, user=user, backend=backend, events=events,
                     simulated_seed=simulated_seed,
-                    stages=(p.calibrator, p.fusion, p.angles, p.recognizer)
-                    if tuple(s["id"] for s in profile["sensors"]) == p.settings.sensors else None)
+                    stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
     except HmiError as exc:
         events({"kind": "rejected", "t_s": t, "what": "profile reload",
                 "why": f"{exc}; the running profile stays in force"})
         return
     old.pipeline.engine.release_all("profile reload", t)
-    new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
-    if not new.pipeline.engine.waiting_for_neutral:
-        new.pipeline.engine.mode = old.pipeline.engine.mode
+    if keep:  # same sensors: the neutral pose and the mode carry over (new ones need both)
+        new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
+        if not new.pipeline.engine.waiting_for_neutral:
+            new.pipeline.engine.mode = old.pipeline.engine.mode
     state["built"] = new
     events({"kind": "status", "t_s": t, "what": "profile reloaded", "why": path})
 

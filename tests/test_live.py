@@ -271,6 +271,8 @@ def test_low_battery_releases_and_pauses(tmp_path, monkeypatch):
     (ops, _), events = _fast_run(tmp_path, monkeypatch, DRAG, transform=drain)
     assert [(o["t_s"], o["button"], o["down"]) for o in ops] == [(6.4, "left", True),
                                                                   (8.0, "left", False)]
+    released = [e for e in events.recent if e["kind"] == "safety"]
+    assert released[-1]["what"] == "released button left" and "low battery" in released[-1]["why"]
     modes = [e for e in events.recent if e["kind"] == "mode"]
     assert modes[-1]["mode"] == "paused" and "low battery" in modes[-1]["why"]
     assert "charge it" in modes[-1]["why"]

@@ -64,8 +64,7 @@ def test_a_user_with_30_percent_range_reaches_the_corners_and_clicks_32px_target
              built.pipeline.pointer.settings.gain_y_px_per_deg)
     assert abs(gains[0] - 1920 / (0.6 * 42)) < 0.01  # from the ROM, not the profile
 
-    user = PointingUser(gains, [0.95 * reach[2], 0.95 * reach[1]], dead_zone_dps=2.0, seed=3,
-                        joystick=(3.0, 60.0))
+    user = PointingUser([0.95 * reach[2], 0.95 * reach[1]], joystick=(3.0, 60.0), seed=3)
     system = WispSystem(SimulationSettings(n_wisps=1, seed=3), motions={1: user})
     decoder = StreamDecoder()
     rng = np.random.default_rng(7)

@@ -106,6 +106,7 @@ class LivePipeline:
         if below.any() and not self._low_battery and block.sensor_id in self.watched:
             self._low_battery = True
             t = float(block.t_s[int(np.argmax(below))])
+            # released first, so that the event stream gives the reason (not just "paused")
             self.engine.release_all(f"low battery on sensor {block.sensor_id}", t)
             self.engine.pause(t, f"low battery on sensor {block.sensor_id} "
                               f"({float(np.min(block.battery_v)):.2f} V): charge it")
