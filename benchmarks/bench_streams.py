@@ -1,17 +1,22 @@
-"""Continuous recognition on long held-out streams, and where the false triggers come from.
+"""Continuous recognition for several simulated users, each with their own model.
 
-    .venv/bin/python benchmarks/bench_streams.py [--model models/default.onnx] [--seed 1]
-                                                 [--minutes 40]
+    .venv/bin/python benchmarks/bench_streams.py [--users 1 2 3] [--minutes 20]
+                                                 [--activity-minutes 30] [--bundled] [--grid]
 
-A new recording session of a simulated user (``write_dataset(seed, session=7)``: streams
-of gestures between rest and daily activity, none of it seen in training) goes through the
-live recogniser once; the window probabilities are then post-processed with a grid of
-thresholds and consensus settings (the same filters as hmi/recognition/postprocess.py),
-scored as `hmi evaluate` scores streams (a detection matches a gesture of its label from
-its start to 1 s after its end; anything else is a false trigger). Each false trigger is
-put in one of three kinds: late (its own gesture, but more than 1 s after the end), wrong
-(during another gesture) or activity (no gesture near). Targets (issue 5): event F1 >=
-0.95, <= 1 false trigger per hour, latency p50 <= 0.25 s after the gesture ends.
+For every user (a simulator seed: their amplitude, speed and tremor, their WISP): a model
+trained by the bundled model's recipe (`training/default_model.py`: 8 takes per gesture,
+6 rest/activity recordings, 2 labelled 3-minute streams; `--bundled` takes
+models/default.onnx for user 1, which is exactly that), then a new recording session of
+the same user that training never saw: ``--minutes`` of labelled streams with gestures
+between rest and daily activity, and ``--activity-minutes`` of daily activity with no
+gesture at all. The live recogniser (`StreamRecognizer`, with the model's recommended
+post-processing) runs over both, scored as `hmi evaluate` scores streams: a detection
+matches a gesture of its label from its start to 1 s after its end, and only once; any
+other detection is a false positive. False triggers per hour: every detection in the
+activity-only recording, and (second figure) false positives per hour of rest and
+activity between the gestures of the labelled streams. Targets (issue 5): event F1 >=
+0.95, <= 1 false trigger per hour of activity, latency p50 <= 0.25 s after the gesture
+ends. ``--grid`` adds other thresholds and consensus settings.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import argparse
 import itertools
 import os
 import tempfile
+import time
 
 import numpy as np
 
@@ -28,26 +34,49 @@ from hmi.recognition.evaluation import MATCH_AFTER_END_S
 from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import REST, PostProcessor
 from hmi.recognition.recognizer import StreamRecognizer
-from training.simulated_dataset import write_dataset
+from hmi.simulator.gestures import GestureSession, SimulatedUser
+from hmi.simulator.motion import activity_session
+from training.default_model import train_simulated_user
+from training.simulated_dataset import SimulatedRecorder, write_dataset
+
+BUNDLED = os.path.join(os.path.dirname(__file__), "..", "models", "default.onnx")
 
 
-def probabilities(model, folder):
+def window_probabilities(model, t_s, x, channels, where):
+    r = StreamRecognizer(model, list(channels), where)
+    r.process(t_s, x)
+    return np.array(r.window_times), np.array(r.probabilities)
+
+
+def labelled_runs(model, folder):
     runs = []
     for s in load_dataset(folder, min_takes=1).streams:
         rec = s.recording
-        r = StreamRecognizer(model, list(rec.channels), rec.path)
-        r.process(rec.t_s, rec.x)
+        times, probs = window_probabilities(model, rec.t_s, rec.x, rec.channels, rec.path)
         truth = [e for e in s.events if e[2] != REST]
-        runs.append((r.window_times, r.probabilities, truth, rec.t_s[-1] - rec.t_s[0]))
+        runs.append((times, probs, truth, rec.t_s[-1] - rec.t_s[0]))
     return runs
 
 
-def score(model, runs, threshold, consensus):
+def activity_run(model, user_seed: int, minutes: float):
+    """Daily activity of the user with no gesture, recorded like the streams."""
+    user = SimulatedUser.draw(np.random.default_rng([user_seed, 42]))
+    rng = np.random.default_rng([user_seed, 42, 8])
+    seconds = 60.0 * minutes
+    background = activity_session(rng, seconds, reach_deg=(25.0, 12.0, 8.0), move_s=(1.5, 4.0),
+                                  hold_s=(2.0, 8.0))
+    t, x = SimulatedRecorder(user_seed).record(GestureSession([], user, rng, background=background),
+                                               seconds)
+    channels = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
+    times, probs = window_probabilities(model, t, x, channels, "the activity recording")
+    return times, probs, [], seconds
+
+
+def score(runs, make_post):
     tp = fp = fn = 0
-    rest_s, latencies, kinds = 0.0, [], {"late": 0, "wrong": 0, "activity": 0}
+    rest_s, latencies = 0.0, []
     for times, probs, truth, duration in runs:
-        post = PostProcessor(model.labels, {lab: threshold for lab in model.labels},
-                             consensus=consensus)
+        post = make_post()
         events = [e for e in (post(t, p) for t, p in zip(times, probs)) if e]
         matched = [False] * len(truth)
         for ev in events:
@@ -57,38 +86,70 @@ def score(model, runs, threshold, consensus):
                 matched[hit] = True
                 tp += 1
                 latencies.append(ev.t_s - truth[hit][1])
-                continue
-            fp += 1
-            near = [lab for a, b, lab in truth if a - 1.0 <= ev.t_s <= b + 3.0]
-            kinds["late" if ev.label in near else "wrong" if near else "activity"] += 1
+            else:
+                fp += 1
         fn += matched.count(False)
         rest_s += duration - sum(b - a for a, b, _ in truth)
     p, r = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
-    return {"f1": 2 * p * r / max(p + r, 1e-12), "ft_per_h": fp / (rest_s / 3600.0),
-            "latency_p50_s": float(np.median(latencies)) if latencies else float("nan"),
-            "gestures": tp + fn, "rest_h": rest_s / 3600.0, **kinds}
+    return {"f1": 2 * p * r / max(p + r, 1e-12), "precision": p, "recall": r, "fp": fp,
+            "ft_per_h": fp / (rest_s / 3600.0), "gestures": tp + fn,
+            "latency_p50_s": float(np.median(latencies)) if latencies else float("nan")}
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--model", default="models/default.onnx")
-    ap.add_argument("--seed", type=int, default=1, help="the simulated user")
-    ap.add_argument("--minutes", type=float, default=40.0)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--users", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--minutes", type=float, default=20.0, help="labelled streams per user")
+    ap.add_argument("--activity-minutes", type=float, default=30.0)
+    ap.add_argument("--bundled", action="store_true", help="user 1: models/default.onnx")
+    ap.add_argument("--grid", action="store_true")
     args = ap.parse_args()
-    model = GestureModel(args.model)
-    with tempfile.TemporaryDirectory() as folder:
-        n = max(1, int(round(args.minutes / 10)))
-        write_dataset(folder, seed=args.seed, session=7, takes=1, rest_takes=1, streams=n,
-                      stream_s=600.0)
-        runs = probabilities(model, folder)
-    first = score(model, runs, 0.6, (2, 3))
-    print(f"{os.path.basename(args.model)} on user {args.seed}, new session: {first['gestures']} "
-          f"gestures in {n * 10} min, {first['rest_h'] * 60:.0f} min of rest and activity")
-    print("threshold consensus   F1    FT/h  latency  false triggers: late wrong activity")
-    for threshold, consensus in itertools.product((0.6, 0.7, 0.8, 0.9), ((2, 3), (3, 4))):
-        s = score(model, runs, threshold, consensus)
-        print(f"  {threshold:.1f}      {consensus[0]}/{consensus[1]}    {s['f1']:.3f} {s['ft_per_h']:6.1f} "
-              f"{s['latency_p50_s']:+6.2f} s   {s['late']:4d} {s['wrong']:5d} {s['activity']:8d}")
+    print(f"{'user':>4s} {'amp':>5s} {'speed':>5s} {'train s':>7s} {'gestures':>8s} {'F1':>6s} "
+          f"{'prec':>6s} {'recall':>6s} {'lat p50':>8s} {'FT/h activity':>13s} {'FP/h between':>12s}")
+    pooled_runs, pooled_activity = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for u in args.users:
+            user = SimulatedUser.draw(np.random.default_rng([u, 42]))
+            path, train_s = os.path.join(tmp, f"user{u}.onnx"), 0.0
+            if args.bundled and u == 1:
+                path = BUNDLED
+            else:
+                t0 = time.perf_counter()
+                train_simulated_user(u, path)
+                train_s = time.perf_counter() - t0
+            model = GestureModel(path)
+            folder = os.path.join(tmp, f"session{u}")
+            write_dataset(folder, seed=u, session=7, takes=1, rest_takes=1,
+                          streams=max(1, int(round(args.minutes / 10))), stream_s=600.0)
+            runs = labelled_runs(model, folder)
+            activity = activity_run(model, u, args.activity_minutes)
+            pooled_runs.append((model, runs))
+            pooled_activity.append((model, activity))
+            s = score(runs, lambda: PostProcessor.for_model(model))
+            a = score([activity], lambda: PostProcessor.for_model(model))
+            print(f"{u:4d} {user.amplitude:5.2f} {user.speed:5.2f} {train_s:7.0f} {s['gestures']:8d} "
+                  f"{s['f1']:6.3f} {s['precision']:6.3f} {s['recall']:6.3f} "
+                  f"{s['latency_p50_s']:+7.2f}s {a['ft_per_h']:13.1f} {s['ft_per_h']:12.1f}")
+    if args.grid:
+        print("threshold consensus  F1 per user (mean)          FT/h activity  FP/h between  "
+              "latency p50 per user")
+        for th, cons in itertools.product((0.6, 0.7, 0.8, 0.9), ((2, 3), (3, 4), (4, 5))):
+            f1s, act, between, lats = [], 0, 0.0, []
+            for (model, runs), (_, activity) in zip(pooled_runs, pooled_activity):
+                def make(model=model):
+                    return PostProcessor(model.labels, {lab: th for lab in model.labels},
+                                         consensus=cons)
+                s = score(runs, make)
+                f1s.append(s["f1"])
+                lats.append(s["latency_p50_s"])
+                act += score([activity], make)["fp"]
+                between += s["ft_per_h"]
+            hours = len(pooled_activity) * args.activity_minutes / 60.0
+            per_user = " ".join(f"{f:.3f}" for f in f1s)
+            print(f"  {th:.1f}        {cons[0]}/{cons[1]}     {per_user} ({np.mean(f1s):.3f})   "
+                  f"{act / hours:6.1f}       {between / len(f1s):6.1f}   "
+                  + " ".join(f"{v:+.2f}" for v in lats))
 
 
 if __name__ == "__main__":

@@ -250,7 +250,7 @@ def test_a_nod_clicks_where_the_user_was_pointing(tmp_path, monkeypatch):
                                  HEAD.replace("freeze_during_gestures = true",
                                               "freeze_during_gestures = false"))
     click, release = ops[0], ops[1]
-    assert click["t_s"] == 6.4 and click["button"] == "left"
+    assert 5.5 < click["t_s"] <= 7.5 and click["button"] == "left"  # the nod: 5.5 s to about 7 s
     assert (release["x_px"], release["y_px"]) == (click["x_px"], click["y_px"])  # no drag
     before = [o for o in all_ops if o["op"] == "move" and o["t_s"] <= 5.5][-1]  # nod starts 5.5 s
     assert abs(click["x_px"] - before["x_px"]) <= 5 and abs(click["y_px"] - before["y_px"]) <= 5
@@ -269,8 +269,8 @@ def test_low_battery_releases_and_pauses(tmp_path, monkeypatch):
         return dataclasses.replace(batch, blocks=blocks)
 
     (ops, _), events = _fast_run(tmp_path, monkeypatch, DRAG, transform=drain)
-    assert [(o["t_s"], o["button"], o["down"]) for o in ops] == [(6.4, "left", True),
-                                                                  (8.0, "left", False)]
+    assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
+    assert 5.5 < ops[0]["t_s"] <= 7.5 and ops[1]["t_s"] == 8.0  # the nod's drag, let go at 8 s
     released = [e for e in events.recent if e["kind"] == "safety"]
     assert released[-1]["what"] == "released button left" and "low battery" in released[-1]["why"]
     modes = [e for e in events.recent if e["kind"] == "mode"]

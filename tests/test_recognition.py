@@ -97,6 +97,7 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
     for key in ("accuracy", "event_f1", "false_triggers_per_hour", "latency_p50_s"):
         assert key in result
     assert result["accuracy"] > 0.8
+    assert result["rest_recordings_s"] > 20  # the rest and activity recordings are run through too
     assert (tmp_path / "plots" / "confusion.png").exists()
     assert (tmp_path / "plots" / "per_class.png").exists()
     stream = dataset / "streams" / "stream00.csv"
@@ -229,3 +230,86 @@ def test_take_quality_checks():
     slots = schedule(["nod"], 2)
     assert prompt_at(slots, 0.5).startswith("get ready: nod now (take 1)")
     assert prompt_at(slots, slots[0].start_s + 0.1).startswith("nod now (take 1)")
+
+
+def test_fixed_windows_pad_and_cut_around_the_movement():
+    from dataclasses import replace
+
+    spec = replace(FeatureSpec(("gyro_x_dps",), rate_hz=50.0, length=150, integrate=("gyro_x_dps",)),
+                   fixed_s=3.0)
+    for n, at in ((60, 10), (400, 300), (150, 20)):
+        x = np.zeros((n, 1))
+        x[at:at + 20, 0] = 50.0
+        f = window_features(x, spec)
+        assert f.shape == (2, 150)
+        assert f[1, -1] == pytest.approx(20.0, rel=0.02)  # the whole movement is kept (1000 / 50)
+        if n != 150:  # padded or cut: the movement sits in the middle
+            assert 60 <= np.flatnonzero(f[0])[0] <= 70
+        else:  # a live-sized window is used as it is, not re-centred
+            assert np.flatnonzero(f[0])[0] == 20
+
+
+def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
+    from training.simulated_dataset import write_dataset
+    from training.train import TrainSettings, plan_windows
+    from hmi.simulator.gestures import SimulatedUser
+
+    slow = tmp_path / "slow"
+    write_dataset(str(slow), seed=4, gestures=("circle", "flick"), takes=3, rest_takes=1,
+                  streams=0, user=SimulatedUser(amplitude=0.8, speed=0.5, tremor_deg=0.3))
+    data = load_dataset(str(slow))
+    spec = default_spec(data.channels)
+    planned = plan_windows(data, spec, TrainSettings())
+    assert planned.fixed_s >= 4.5  # a 3.6-s circle needs more than the 3-s minimum
+    assert planned.length == round(planned.fixed_s * 64 / 3)
+    takes_only = type(data)(data.folder, takes=[t for t in data.takes if t.label != "rest"])
+    assert plan_windows(takes_only, spec, TrainSettings()) == spec  # isolated takes: trimmed
+
+
+def test_a_take_performed_over_activity_adds_its_rates():
+    from dataclasses import replace
+
+    from training.train import mixed_examples
+
+    spec = replace(FeatureSpec(("gyro_x_dps", "gyro_z_dps"), rate_hz=50.0, length=150,
+                               integrate=("gyro_x_dps", "gyro_z_dps")), fixed_s=3.0)
+    take = np.zeros((100, 2))
+    take[40:60, 0] = 40.0  # 16 degrees about x
+    background = np.column_stack([np.zeros(300), np.full(300, 5.0)])  # a slow turn about z
+    feats, labels = mixed_examples([("nod", take)], [background], spec,
+                                   np.random.default_rng(0), 3, 3.0)
+    assert labels == ["nod"] * 3
+    for f in feats:
+        assert f[2, -1] == pytest.approx(16.0, rel=0.02)  # the take's own angle
+        assert f[3, -1] == pytest.approx(15.0, rel=0.02)  # and the turn it was performed over
+
+
+def test_the_model_recommends_its_post_processing(model_path):
+    model = GestureModel(str(model_path))
+    post = PostProcessor.for_model(model)
+    assert model.contract["postprocess"]["consensus"] == [2, 3]
+    assert post.consensus.k == 2 and post.consensus._recent.maxlen == 3
+    assert set(post.threshold.thresholds) == {0.7, 0.5}  # 0.7 per gesture; rest never fires
+
+
+def test_a_gesture_cut_mid_swing_at_the_window_end_is_not_yet_the_gesture():
+    from dataclasses import replace
+
+    from training.train import _mid_swing_cut, mixed_examples
+
+    spec = replace(FeatureSpec(("gyro_z_dps",), rate_hz=50.0, length=150, integrate=("gyro_z_dps",)),
+                   fixed_s=3.0)
+    t = np.arange(0, 2.0, 0.02)
+    take = np.zeros((len(t) + 80, 1))
+    take[40:40 + len(t), 0] = 60 * np.sin(2 * np.pi * 1.5 * t / 2.0) * np.sin(np.pi * t / 2.0)
+    rng = np.random.default_rng(1)
+    speed = np.abs(take[:, 0])
+    for _ in range(20):
+        cut = _mid_swing_cut(take, spec, rng)
+        assert 40 + 0.25 * len(t) <= cut <= 40 + 0.75 * len(t) and speed[cut] > 0.4 * speed.max()
+    background = np.zeros((300, 1))
+    feats, labels = mixed_examples([("shake", take)], [background], spec, rng, 10, 3.0,
+                                   prefix_share=1.0)
+    assert labels == ["rest"] * 10
+    for f in feats:  # the cut gesture ends the window, still moving
+        assert abs(f[0, -1]) > 0.4 * 60 * 0.5

@@ -18,11 +18,11 @@ import torch
 from hmi.errors import HmiError
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import default_spec, resample, select_channels, window_features
-from training.train import TrainSettings, fit
+from training.train import TrainSettings, fit, plan_windows
 
 
 def cross_validate(data: GestureDataset, settings: TrainSettings) -> dict:
-    spec = default_spec(data.channels)
+    spec = plan_windows(data, default_spec(data.channels), settings)
     by_label: dict[str, list] = {}
     for take in data.takes:
         by_label.setdefault(take.label, []).append(take)

@@ -3,7 +3,8 @@
 Simulated user (seed 1) with a head WISP: the five simulated gestures (nod, shake, tilt,
 flick, circle), 8 takes each, 6 rest/activity recordings and 2 labelled 3-minute streams,
 then `hmi train`'s own fit and export with seed 0. Deterministic: the same command gives
-the same model.
+the same model. :func:`train_simulated_user` is the same recipe for any simulated user
+(benchmarks/bench_streams.py trains several).
 """
 
 from __future__ import annotations
@@ -16,21 +17,27 @@ from hmi.recognition.dataset import load_dataset
 from hmi.recognition.features import default_spec
 from training.export import export_model
 from training.simulated_dataset import write_dataset
-from training.train import TrainSettings, fit
+from training.train import TrainSettings, fit, plan_windows
 
 OUT = os.path.join(os.path.dirname(__file__), "..", "models", "default.onnx")
 
 
-def main(out: str = OUT) -> int:
+def train_simulated_user(user_seed: int, out: str) -> list[str]:
+    """Record the user's training session in the simulator, train, export to ``out``."""
     with tempfile.TemporaryDirectory() as folder:
         data_dir = os.path.join(folder, "dataset")
-        write_dataset(data_dir, seed=1, takes=8, rest_takes=6, streams=2, stream_s=180.0)
+        write_dataset(data_dir, seed=user_seed, takes=8, rest_takes=6, streams=2, stream_s=180.0)
         data = load_dataset(data_dir)
         spec = default_spec(data.channels)
         settings = TrainSettings(seed=0)
+        spec = plan_windows(data, spec, settings)
         model, labels, x, summary = fit(data, spec, settings)
-        for line in export_model(model, labels, spec, x, summary, out, settings):
-            print(line)
+        return export_model(model, labels, spec, x, summary, out, settings)
+
+
+def main(out: str = OUT) -> int:
+    for line in train_simulated_user(1, out):
+        print(line)
     return 0
 
 

@@ -16,6 +16,9 @@ from hmi.errors import HmiError
 from hmi.recognition.onnx_model import FORMAT, VERSION
 
 PARITY_TOLERANCE = 1e-4
+RECOMMENDED_THRESHOLD = 0.7
+RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6}
+"""Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions)."""
 
 
 def export_model(model, labels, spec, x_train, summary, out: str, settings) -> list[str]:
@@ -26,8 +29,9 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings) -> l
         "format": FORMAT, "version": VERSION, "labels": labels, "features": spec.to_dict(),
         "normalization": {"mean": model.members[0].mean.flatten().tolist(),
                           "std": model.members[0].std.flatten().tolist(), "applied": "inside"},
-        "window_s": settings.window_s, "hop_s": settings.hop_s,
-        "thresholds": {lab: 0.6 for lab in labels if lab != "rest"},
+        "window_s": spec.fixed_s or settings.window_s, "hop_s": settings.hop_s,
+        "thresholds": {lab: RECOMMENDED_THRESHOLD for lab in labels if lab != "rest"},
+        "postprocess": RECOMMENDED_POSTPROCESS,
         "training": summary,
         "versions": {"wisp-hmi": __version__, "torch": torch.__version__, "onnx": onnx.__version__,
                      "python": platform.python_version()},
@@ -81,13 +85,16 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         f"- labels: {', '.join(contract['labels'])} (rest is 'no gesture')",
         f"- input channels: {', '.join(f['channels'])}; derived: running integral of "
         f"{', '.join(f['integrate']) or 'none'}; window mean removed from {', '.join(f['centre']) or 'none'}",
-        f"- {f['rate_hz']:g} Hz, trimmed to the movement, stretched to {f['length']} points; "
-        f"stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",
+        f"- {f['rate_hz']:g} Hz, "
+        + (f"fixed windows of {f['fixed_s']:g} s at {f['length']} points"
+           if f.get("fixed_s") else f"trimmed to the movement, stretched to {f['length']} points")
+        + f"; stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
         f"- ensemble of {len(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
-        f"- recommended thresholds: {contract['thresholds']}",
+        f"- recommended thresholds: {contract['thresholds']}; post-processing "
+        f"{contract['postprocess']}",
         f"- parity torch vs onnxruntime: {parity:.1e}",
         f"- versions: {contract['versions']}; made {contract['date']}", "",
         "Limits: trained for one person; gestures far from the recorded takes (much bigger, "

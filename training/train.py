@@ -2,11 +2,14 @@
 
     python -m training.train --data DATASET --out MODEL.onnx [--channels ...] [--seed N]
 
-(`hmi train` forwards here.) Few-shot training: every take is trimmed and stretched like a
-live window, the null class comes from rest takes, unlabelled stream time and partial
-gestures (a gesture cut short is not the gesture), augmentation per epoch, AdamW with a
-cosine schedule, early stopping when the loss stops improving, an ensemble of members
-with their own seeds. Deterministic for a given seed.
+(`hmi train` forwards here.) Few-shot training: every take becomes a window like a live
+one (fixed live-sized windows when the dataset has rest recordings or streams, else
+trimmed and stretched: :func:`plan_windows`); the null class comes from rest takes,
+unlabelled stream time and partial gestures (a gesture cut short is not the gesture);
+every epoch the takes are also performed anew over the user's own recorded activity
+(:func:`mixed_examples`); augmentation per epoch, AdamW on minibatches with a cosine
+schedule, early stopping when the loss stops improving, an ensemble of members with their
+own seeds. Deterministic for a given seed.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
@@ -27,10 +30,14 @@ from training.augment import AugmentSettings, augment
 from training.model import Ensemble, GestureCNN
 
 
+POINTS_PER_S = 64 / 3.0
+"""Model input points per second of a fixed window (64 for 3 s)."""
+
+
 @dataclass(frozen=True)
 class TrainSettings:
     members: int = 2
-    max_epochs: int = 200
+    max_epochs: int = 120
     patience: int = 30
     lr: float = 3e-3
     weight_decay: float = 1e-2
@@ -40,13 +47,64 @@ class TrainSettings:
     hop_s: float = 0.1
     null_per_gesture: float = 1.0
     """Synthetic null examples (partial gestures, stillness) per gesture take."""
+    mix_per_take: float = 5.0
+    """Examples per gesture take and epoch, drawn anew every epoch: the take performed
+    over the user's own recorded rest and activity (needs rest takes or streams)."""
+    mix_prefix_share: float = 0.2
+    """Of those, the share cut mid-swing at the window's end: null examples (a shake's
+    first swing is not a flick while the second is under way)."""
+    batch_size: int = 128
+    """Examples per optimiser step."""
     seed: int = 0
     threads: int = 2
 
 
+def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> FeatureSpec:
+    """The window for this dataset. Data for continuous recognition (rest recordings or
+    streams): fixed live-sized windows, long enough for the user's slowest gesture (its
+    median duration + 0.8 s, rounded up to 0.5 s, at least ``settings.window_s``), so that a
+    take and a stream window look alike. Takes alone: trimmed and stretched (spec unchanged)."""
+    continuous = data.streams or any(t.label == REST for t in data.takes)
+    if not continuous or spec.fixed_s > 0:
+        return spec
+    durations: dict[str, list[float]] = {}
+    for stream in data.streams:
+        for start, end, label in stream.events:
+            durations.setdefault(label, []).append(end - start)
+    for take in data.takes:
+        if take.label != REST and spec.integrate:
+            rec = take.recording
+            _, x = resample(rec.t_s, rec.x[:, select_channels(list(rec.channels), spec, rec.path)],
+                            spec.rate_hz)
+            durations.setdefault(take.label, []).append(_movement_s(x, spec))
+    typical = max((float(np.median(v)) for k, v in durations.items() if k != REST), default=0.0)
+    window = max(settings.window_s, np.ceil(2 * (typical + 0.8)) / 2)
+    return replace(spec, fixed_s=float(window), length=int(round(window * POINTS_PER_S)))
+
+
+def _movement(x: np.ndarray, spec: FeatureSpec) -> tuple[int, int]:
+    """Where a take's movement is (first and last sample): where its angle (the integral of
+    its rates) is over a fifth of its largest excursion from rest; tremor barely moves the
+    angle. The whole take when the spec has no rate channels."""
+    if not spec.integrate:
+        return 0, len(x) - 1
+    rates = x[:, [spec.channels.index(c) for c in spec.integrate]]
+    angle = np.cumsum(rates - np.median(rates, axis=0), axis=0) / spec.rate_hz
+    edge = max(2, int(0.3 * spec.rate_hz))
+    rest = 0.5 * (angle[:edge].mean(0) + angle[-edge:].mean(0))
+    excursion = np.linalg.norm(angle - rest, axis=1)
+    active = np.flatnonzero(excursion > 0.2 * excursion.max())
+    return (int(active[0]), int(active[-1])) if len(active) else (0, len(x) - 1)
+
+
+def _movement_s(x: np.ndarray, spec: FeatureSpec) -> float:
+    lo, hi = _movement(x, spec)
+    return (hi - lo) / spec.rate_hz
+
+
 def take_features(data: GestureDataset, spec: FeatureSpec):
     """Features of every take and of stream events; rest from rest takes and stream gaps."""
-    xs, ys, raw = [], [], []
+    xs, ys, raw, backgrounds = [], [], [], []
     for take in data.takes:
         rec = take.recording
         cols = select_channels(list(rec.channels), spec, rec.path)
@@ -54,6 +112,8 @@ def take_features(data: GestureDataset, spec: FeatureSpec):
         xs.append(window_features(x, spec))
         ys.append(take.label)
         raw.append((take.label, x))
+        if take.label == REST:
+            backgrounds.append(x)
     for stream in data.streams:
         rec = stream.recording
         cols = select_channels(list(rec.channels), spec, rec.path)
@@ -62,17 +122,68 @@ def take_features(data: GestureDataset, spec: FeatureSpec):
         for start, end, label in stream.events:
             sel = (t >= start - 0.3) & (t <= end + 0.3)
             busy |= sel
+            if spec.fixed_s > 0:  # the gesture in its own context, as a live window sees it
+                mid = 0.5 * (start + end)
+                sel = (t >= mid - spec.fixed_s / 2) & (t < mid + spec.fixed_s / 2)
             if sel.sum() >= 8:
                 xs.append(window_features(x[sel], spec))
                 ys.append(label)
                 raw.append((label, x[sel]))
         step = int(1.5 * spec.rate_hz)
-        win = int(3.0 * spec.rate_hz)
+        win = int((spec.fixed_s or 3.0) * spec.rate_hz)
         for a in range(0, max(len(t) - win, 0), step):
             if not busy[a:a + win].any():
                 xs.append(window_features(x[a:a + win], spec))
                 ys.append(REST)
-    return xs, ys, raw
+                backgrounds.append(x[a:a + win])
+    return xs, ys, raw, backgrounds
+
+
+def mixed_examples(raw, backgrounds, spec: FeatureSpec, rng: np.random.Generator,
+                   per_take: float, window_s: float, prefix_share: float = 0.0):
+    """Gesture takes performed over recorded activity, cut as live windows cut them.
+
+    A take's movement (its samples minus its resting level) is added to a stretch of the
+    user's rest or activity, somewhere inside a live-sized window: for small rotations
+    the rates add, and the specific force changes by the gesture's own change."""
+    out, labels = [], []
+    takes = [(lab, x) for lab, x in raw if lab != REST]
+    backs = [b for b in backgrounds if len(b) >= 8]
+    if not takes or not backs:
+        return out, labels
+    win = int(round(window_s * spec.rate_hz))
+    edge = max(2, int(0.2 * spec.rate_hz))
+    for _ in range(int(per_take * len(takes))):
+        lab, g = takes[rng.integers(len(takes))]
+        g = g - 0.5 * (g[:edge].mean(0) + g[-edge:].mean(0))
+        n = max(win, len(g))
+        pieces = []
+        while sum(map(len, pieces)) < n:
+            pieces.append(backs[rng.integers(len(backs))])
+        back = np.vstack(pieces)
+        a = rng.integers(0, len(back) - n + 1)
+        window = back[a:a + n].copy()
+        cut = _mid_swing_cut(g, spec, rng) if rng.random() < prefix_share else None
+        if cut is not None:  # under way at the window's end: not yet the gesture
+            g, at = g[:cut], n - cut
+        else:
+            at = rng.integers(0, n - len(g) + 1)
+        window[at:at + len(g)] += g
+        out.append(window_features(window, spec))
+        labels.append(REST if cut is not None else lab)
+    return out, labels
+
+
+def _mid_swing_cut(g: np.ndarray, spec: FeatureSpec, rng: np.random.Generator) -> int | None:
+    """A sample 30-70 % into the movement where it is moving fast (over 40 % of its peak
+    rate), or None: a shake cut there has begun its second swing, a flick is half done."""
+    if not spec.integrate:
+        return None
+    lo, hi = _movement(g, spec)
+    speed = np.linalg.norm(g[:, [spec.channels.index(c) for c in spec.integrate]], axis=1)
+    span = np.arange(lo + int(0.3 * (hi - lo)), lo + int(0.7 * (hi - lo)) + 1)
+    fast = span[speed[span] > 0.4 * speed[lo:hi + 1].max()] if len(span) and hi > lo else []
+    return int(rng.choice(fast)) if len(fast) else None
 
 
 def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture: float):
@@ -94,8 +205,10 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
 def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
     torch.set_num_threads(settings.threads)
     rng = np.random.default_rng(settings.seed)
-    xs, ys, raw = take_features(data, spec)
+    xs, ys, raw, backgrounds = take_features(data, spec)
     has_null = REST in ys
+    window_s = spec.fixed_s or settings.window_s
+    mixing = settings.mix_per_take > 0 and bool(backgrounds) and any(lab != REST for lab, _ in raw)
     nulls = null_examples(raw, spec, rng, settings.null_per_gesture)
     xs += nulls
     ys += [REST] * len(nulls)
@@ -118,14 +231,28 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
         best, best_state, since, smooth = np.inf, None, 0, None
         for epoch in range(settings.max_epochs):
             net.train()
-            xb = augment(np.repeat(x, aug.copies, 0), names, std, member_rng, aug, rate_channels)
-            yb = torch.from_numpy(np.repeat(y, aug.copies))
-            loss = F.cross_entropy(net(torch.from_numpy(xb)), yb, label_smoothing=settings.label_smoothing)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+            xe, ye = np.repeat(x, aug.copies, 0), np.repeat(y, aug.copies)
+            if mixing:
+                fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
+                                        settings.mix_per_take, window_s, settings.mix_prefix_share)
+                xe = np.concatenate([xe, np.stack(fx)])
+                ye = np.concatenate([ye, [labels.index(v) for v in fy]])
+            xb = torch.from_numpy(augment(xe, names, std, member_rng, aug, rate_channels))
+            yb = torch.from_numpy(ye)
+            order = torch.from_numpy(member_rng.permutation(len(yb)))
+            size = settings.batch_size or len(yb)
+            total_loss = 0.0
+            for k in range(0, len(yb), size):
+                part = order[k:k + size]
+                if len(part) < 2:
+                    continue
+                loss = F.cross_entropy(net(xb[part]), yb[part], label_smoothing=settings.label_smoothing)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total_loss += loss.item() * len(part)
             sched.step()
-            value = loss.item()
+            value = total_loss / len(yb)
             smooth = value if smooth is None else 0.9 * smooth + 0.1 * value
             if smooth < best - 1e-4:
                 best, since = smooth, 0
@@ -161,7 +288,8 @@ def main(argv=None) -> int:
                         help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--members", type=int, default=2, help="ensemble size (default 2)")
-    parser.add_argument("--epochs", type=int, default=200, help="at most this many per member")
+    parser.add_argument("--epochs", type=int, default=TrainSettings.max_epochs,
+                        help=f"at most this many per member (default {TrainSettings.max_epochs})")
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -179,6 +307,7 @@ def main(argv=None) -> int:
         else:
             spec = default_spec(available)
         settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs)
+        spec = plan_windows(data, spec, settings)
         with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                       TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
                       transient=True) as bar:

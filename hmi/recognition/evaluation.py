@@ -4,8 +4,9 @@ Takes: each take is one window (trimmed like a live one); accuracy, per-class pr
 and recall, confusion matrix. Streams: the live recogniser runs over each stream; a
 detection is a hit when it names a labelled gesture and falls between its start and 1 s
 after its end, and only the first detection of a gesture counts (a second one is a false
-positive); false triggers per hour count detections in rest time; latency is detection
-time minus the gesture's end.
+positive); false triggers per hour count false detections in the streams' rest time and
+every detection in the rest and activity recordings (``rest`` takes), over both their
+durations; latency is detection time minus the gesture's end.
 """
 
 from __future__ import annotations
@@ -51,10 +52,16 @@ def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
 
 
 def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
-    if not data.streams:
+    rest_takes = [t.recording for t in data.takes if t.label == REST]
+    if not data.streams and not rest_takes:
         return {}
     tp = fp = fn = 0
     rest_s, latencies = 0.0, []
+    recorded_fp, recorded_s = 0, 0.0
+    for rec in rest_takes:  # rest and activity recordings: every detection is a false trigger
+        events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
+        recorded_fp += len(events)
+        recorded_s += rec.t_s[-1] - rec.t_s[0]
     for stream in data.streams:
         rec = stream.recording
         events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
@@ -75,11 +82,14 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         fn += matched.count(False)
         busy = sum(end - start for start, end, _ in truth)
         rest_s += max(rec.t_s[-1] - rec.t_s[0] - busy, 0.0)
+    result = {"false_triggers_per_hour": (fp + recorded_fp) / max((rest_s + recorded_s) / 3600.0, 1e-9),
+              "rest_recordings_s": recorded_s, "rest_recordings_false_triggers": recorded_fp}
+    if not data.streams:
+        return result
     precision = tp / max(tp + fp, 1)
     recall = tp / max(tp + fn, 1)
     return {"event_precision": precision, "event_recall": recall,
-            "event_f1": 2 * precision * recall / max(precision + recall, 1e-12),
-            "false_triggers_per_hour": fp / max(rest_s / 3600.0, 1e-9),
+            "event_f1": 2 * precision * recall / max(precision + recall, 1e-12), **result,
             "latency_p50_s": float(np.median(latencies)) if latencies else None,
             "events_true": tp + fn, "detections": tp + fp}
 

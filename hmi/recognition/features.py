@@ -31,6 +31,10 @@ class FeatureSpec:
     margin_s: float = 0.2
     integrate: tuple[str, ...] = ()
     centre: tuple[str, ...] = ()
+    fixed_s: float = 0.0
+    """When > 0, no trimming or stretching: every window is this many seconds (a shorter
+    take is padded with its resting ends, centred on its movement; a longer one is cut
+    around it), so a stream window and a take have one time scale."""
 
     def __post_init__(self) -> None:
         for name in (*self.integrate, *self.centre):
@@ -71,9 +75,11 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     if len(x) < 4:
         raise RecognitionError("a window needs at least 4 samples")
     moving = [names.index(c) for c in spec.integrate] or list(range(len(names)))
+    energy = np.linalg.norm(x[:, moving] - (0 if spec.integrate else x[:, moving].mean(0)), axis=1)
+    if spec.fixed_s > 0:
+        x, trim = _fixed_length(x, energy, int(round(spec.fixed_s * spec.rate_hz))), False
     lo, hi = 0, len(x)
     if trim:
-        energy = np.linalg.norm(x[:, moving] - (0 if spec.integrate else x[:, moving].mean(0)), axis=1)
         k = max(1, int(round(0.2 * spec.rate_hz)))
         smooth = np.convolve(energy, np.ones(k) / k, mode="same")
         active = np.flatnonzero(smooth > spec.trim_fraction * smooth.max()) if smooth.max() > 0 else []
@@ -92,6 +98,19 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     idx = np.linspace(0, len(full) - 1, spec.length)
     base = np.arange(len(full))
     return np.stack([np.interp(idx, base, full[:, i]) for i in range(full.shape[1])]).astype(np.float32)
+
+
+def _fixed_length(x: np.ndarray, energy: np.ndarray, n: int) -> np.ndarray:
+    """``n`` samples of ``x`` centred on its movement: cut, or padded with its ends."""
+    if abs(len(x) - n) <= 1:
+        return x
+    weight = energy - energy.min()
+    centre = int(np.average(np.arange(len(x)), weights=weight)) if weight.sum() > 0 else len(x) // 2
+    if len(x) > n:
+        a = int(np.clip(centre - n // 2, 0, len(x) - n))
+        return x[a:a + n]
+    before = int(np.clip(n // 2 - centre, 0, n - len(x)))
+    return np.pad(x, ((before, n - len(x) - before), (0, 0)), mode="edge")
 
 
 def select_channels(available: list[str], spec: FeatureSpec, where: str) -> list[int]:

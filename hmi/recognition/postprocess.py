@@ -102,6 +102,16 @@ class PostProcessor:
         self.hysteresis = Hysteresis(release)
         self.refractory = Refractory(refractory_s)
 
+    @classmethod
+    def for_model(cls, model) -> "PostProcessor":
+        """The chain the model recommends (its contract's thresholds and ``postprocess``;
+        models that name no post-processing get the defaults)."""
+        settings = model.contract.get("postprocess", {})
+        return cls(model.labels, model.thresholds,
+                   consensus=tuple(settings.get("consensus", (2, 3))),
+                   release=float(settings.get("release", 0.3)),
+                   refractory_s=float(settings.get("refractory_s", 0.6)))
+
     def __call__(self, t_s: float, probs: np.ndarray) -> GestureEvent | None:
         d = self.consensus(self.threshold(t_s, probs))
         e = self.hysteresis(d, dict(zip(self.labels, map(float, probs))))

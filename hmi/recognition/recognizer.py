@@ -22,7 +22,7 @@ class StreamRecognizer:
         a live run only needs ``recent``, the windows of the last :meth:`process` call."""
         self.model = model
         self._columns = select_channels(channels, model.spec, where)
-        self.post = post or PostProcessor(model.labels, model.thresholds)
+        self.post = post or PostProcessor.for_model(model)
         self._t = np.empty(0)
         self._x = np.empty((0, len(self._columns)))
         self._next_end: float | None = None
