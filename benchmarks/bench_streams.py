@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from hmi.recognition.dataset import load_dataset
-from hmi.recognition.evaluation import MATCH_AFTER_END_S
+from hmi.recognition.evaluation import match_events
 from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import REST, PostProcessor
 from hmi.recognition.recognizer import StreamRecognizer
@@ -78,17 +78,9 @@ def score(runs, make_post):
     for times, probs, truth, duration in runs:
         post = make_post()
         events = [e for e in (post(t, p) for t, p in zip(times, probs)) if e]
-        matched = [False] * len(truth)
-        for ev in events:
-            hit = next((k for k, (a, b, lab) in enumerate(truth)
-                        if lab == ev.label and a <= ev.t_s <= b + MATCH_AFTER_END_S), None)
-            if hit is not None and not matched[hit]:
-                matched[hit] = True
-                tp += 1
-                latencies.append(ev.t_s - truth[hit][1])
-            else:
-                fp += 1
-        fn += matched.count(False)
+        hits, false, missed, delays = match_events(events, truth)
+        tp, fp, fn = tp + hits, fp + false, fn + missed
+        latencies += delays
         rest_s += duration - sum(b - a for a, b, _ in truth)
     p, r = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
     return {"f1": 2 * p * r / max(p + r, 1e-12), "precision": p, "recall": r, "fp": fp,

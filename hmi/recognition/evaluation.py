@@ -51,6 +51,26 @@ def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
             "per_class": per_class, "confusion": confusion.tolist(), "labels": labels}
 
 
+def match_events(events, truth) -> tuple[int, int, int, list[float]]:
+    """Detections against labelled gestures ``(start_s, end_s, label)``: hits, false
+    positives, misses, and each hit's latency (detection time minus the gesture's end).
+    A detection hits the first gesture of its label from its start to 1 s after its end,
+    once; a second detection of it is a false positive."""
+    matched = [False] * len(truth)
+    hits = false = 0
+    latencies = []
+    for ev in events:
+        k = next((k for k, (start, end, label) in enumerate(truth)
+                  if label == ev.label and start <= ev.t_s <= end + MATCH_AFTER_END_S), None)
+        if k is not None and not matched[k]:
+            matched[k] = True
+            hits += 1
+            latencies.append(ev.t_s - truth[k][1])
+        else:
+            false += 1
+    return hits, false, matched.count(False), latencies
+
+
 def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
     rest_takes = [t.recording for t in data.takes if t.label == REST]
     if not data.streams and not rest_takes:
@@ -66,20 +86,9 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         rec = stream.recording
         events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
         truth = [e for e in stream.events if e[2] != REST]
-        matched = [False] * len(truth)
-        for ev in events:
-            hit = None
-            for k, (start, end, label) in enumerate(truth):
-                if label == ev.label and start <= ev.t_s <= end + MATCH_AFTER_END_S:
-                    hit = k
-                    break
-            if hit is not None and not matched[hit]:
-                matched[hit] = True
-                tp += 1
-                latencies.append(ev.t_s - truth[hit][1])
-            else:
-                fp += 1
-        fn += matched.count(False)
+        hits, false, missed, delays = match_events(events, truth)
+        tp, fp, fn = tp + hits, fp + false, fn + missed
+        latencies += delays
         busy = sum(end - start for start, end, _ in truth)
         rest_s += max(rec.t_s[-1] - rec.t_s[0] - busy, 0.0)
     result = {"false_triggers_per_hour": (fp + recorded_fp) / max((rest_s + recorded_s) / 3600.0, 1e-9),
