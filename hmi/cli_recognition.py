@@ -115,17 +115,26 @@ def dispatch(args, console) -> list[str]:
             evaluate_streams,
             evaluate_takes,
             plot_confusion,
+            plot_cross_validation,
             plot_per_class,
+            plot_streams,
         )
 
         data = load_dataset(args.data, min_takes=1)
         result = {**evaluate_takes(model, data), **evaluate_streams(model, data)}
         if not result:
             raise HmiError(f"{args.data} has nothing to evaluate on")
+        plots = []
         if args.plots and "confusion" in result:
-            result["plots"] = [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
+            plots += [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
+        if args.plots and "event_f1" in result:
+            plots.append(plot_streams(result, args.plots))
         if args.cross_validate:
             result["cross_validation"] = _cross_validate(args.data)
+            if args.plots:
+                plots.append(plot_cross_validation(result["cross_validation"], args.plots))
+        if plots:
+            result["plots"] = plots
         return [json.dumps(result, indent=2)]
     from hmi.io.atomic_file import atomic_write
     from hmi.recognition.dataset import read_csv_recording

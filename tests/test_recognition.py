@@ -100,6 +100,8 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
     assert result["rest_recordings_s"] > 20  # the rest and activity recordings are run through too
     assert (tmp_path / "plots" / "confusion.png").exists()
     assert (tmp_path / "plots" / "per_class.png").exists()
+    assert (tmp_path / "plots" / "streams.png").exists()
+    assert len(result["latencies_s"]) == round(result["event_recall"] * result["events_true"])
     stream = dataset / "streams" / "stream00.csv"
     out = tmp_path / "events.csv"
     assert main(["recognize", "--model", str(model_path), "--input", str(stream), "--out", str(out)]) == 0
@@ -175,9 +177,10 @@ def test_post_processing_filters():
     assert [round(e.t_s, 1) for e in events] == [0.1, 1.3]
 
 
-def test_leave_one_take_out_cross_validation(dataset):
+def test_leave_one_take_out_cross_validation(dataset, tmp_path):
     from dataclasses import replace
 
+    from hmi.recognition.evaluation import plot_cross_validation
     from training.crossval import cross_validate
     from training.train import TrainSettings
 
@@ -186,6 +189,8 @@ def test_leave_one_take_out_cross_validation(dataset):
     assert result["folds"] == 5 and len(result["per_fold"]) == 5
     assert 0.0 <= result["accuracy"] <= 1.0
     assert result["accuracy"] > 0.6  # far above chance (1/3) with a short training
+    assert plot_cross_validation(result, str(tmp_path)) == str(tmp_path / "cross_validation.png")
+    assert (tmp_path / "cross_validation.png").stat().st_size > 1000
 
 
 def test_guided_recording_session_writes_a_dataset(tmp_path, capsys):

@@ -100,6 +100,7 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
     return {"event_precision": precision, "event_recall": recall,
             "event_f1": 2 * precision * recall / max(precision + recall, 1e-12), **result,
             "latency_p50_s": float(np.median(latencies)) if latencies else None,
+            "latencies_s": [round(v, 3) for v in latencies],
             "events_true": tp + fn, "detections": tp + fp}
 
 
@@ -131,3 +132,34 @@ def plot_per_class(result: dict, folder: str) -> str:
     ax.set(ylim=(0, 1.05), title="per-class precision and recall (takes)")
     ax.legend(loc="lower right")
     return save(fig, os.path.join(folder, "per_class.png"))
+
+
+def plot_streams(result: dict, folder: str) -> str:
+    """Event precision, recall and F1 beside the latency of every found gesture."""
+    plt = pyplot()
+    fig, (bars, hist) = plt.subplots(1, 2, figsize=(8, 3.5))
+    names = ("event_precision", "event_recall", "event_f1")
+    bars.bar(range(3), [result[k] for k in names])
+    bars.set_xticks(range(3), ["precision", "recall", "F1"])
+    bars.set(ylim=(0, 1.05), title=f"streams: {result['events_true']} gestures, "
+             f"{result['false_triggers_per_hour']:.1f} false triggers/h")
+    hist.hist(result["latencies_s"], bins=20)
+    if result["latency_p50_s"] is not None:
+        hist.axvline(result["latency_p50_s"], color="k", linestyle="--",
+                     label=f"p50 {result['latency_p50_s']:+.2f} s")
+        hist.legend(loc="upper right")
+    hist.set(xlabel="detection time - gesture end (s)", ylabel="gestures", title="latency")
+    return save(fig, os.path.join(folder, "streams.png"))
+
+
+def plot_cross_validation(cv: dict, folder: str) -> str:
+    """Leave-one-take-out accuracy per fold, with the mean."""
+    plt = pyplot()
+    folds = [f["accuracy"] for f in cv["per_fold"]]
+    fig, ax = plt.subplots(figsize=(1.5 + 0.5 * len(folds), 3.5))
+    ax.bar(range(1, len(folds) + 1), folds)
+    ax.axhline(cv["accuracy"], color="k", linestyle="--", label=f"mean {cv['accuracy']:.3f}")
+    ax.set(ylim=(0, 1.05), xlabel="fold (take left out of each gesture)", ylabel="accuracy",
+           title="leave-one-take-out cross-validation")
+    ax.legend(loc="lower right")
+    return save(fig, os.path.join(folder, "cross_validation.png"))
