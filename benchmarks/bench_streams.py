@@ -34,10 +34,9 @@ from hmi.recognition.evaluation import match_events
 from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import REST, PostProcessor
 from hmi.recognition.recognizer import StreamRecognizer
-from hmi.simulator.gestures import GestureSession, SimulatedUser
-from hmi.simulator.motion import activity_session
+from hmi.simulator.gestures import GestureSession, SimulatedUser, daily_activity
 from training.default_model import train_simulated_user
-from training.simulated_dataset import SimulatedRecorder, write_dataset
+from training.simulated_dataset import COLUMNS, SimulatedRecorder, write_dataset
 
 BUNDLED = os.path.join(os.path.dirname(__file__), "..", "models", "default.onnx")
 
@@ -63,12 +62,10 @@ def activity_run(model, user_seed: int, minutes: float):
     user = SimulatedUser.draw(np.random.default_rng([user_seed, 42]))
     rng = np.random.default_rng([user_seed, 42, 8])
     seconds = 60.0 * minutes
-    background = activity_session(rng, seconds, reach_deg=(25.0, 12.0, 8.0), move_s=(1.5, 4.0),
-                                  hold_s=(2.0, 8.0))
+    background = daily_activity(rng, seconds)
     t, x = SimulatedRecorder(user_seed).record(GestureSession([], user, rng, background=background),
                                                seconds)
-    channels = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
-    times, probs = window_probabilities(model, t, x, channels, "the activity recording")
+    times, probs = window_probabilities(model, t, x, COLUMNS[1:], "the activity recording")
     return times, probs, [], seconds
 
 

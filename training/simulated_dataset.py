@@ -12,8 +12,8 @@ from hmi import sessions
 from hmi.calibration.apply import StreamCalibrator
 from hmi.io.atomic_file import atomic_write
 from hmi.io.samples import SampleBlock
-from hmi.simulator.gestures import GESTURES, SimulatedUser, stream_session, take_session
-from hmi.simulator.motion import activity_session
+from hmi.simulator.gestures import (GESTURES, SimulatedUser, daily_activity, stream_session,
+                                    take_session)
 from hmi.simulator.system import VirtualWisp, wisp_errors
 
 COLUMNS = ("t_s", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
@@ -62,8 +62,7 @@ def write_dataset(folder: str, *, seed: int = 1, gestures=GESTURES, takes: int =
             rec.write(os.path.join(folder, label, f"take{k:02d}.csv"), *rec.record(script, seconds))
     os.makedirs(os.path.join(folder, "rest"), exist_ok=True)
     for k in range(rest_takes):
-        script = activity_session(rng, 8.0, reach_deg=(25.0, 12.0, 8.0), move_s=(1.5, 4.0),
-                                  hold_s=(1.0, 4.0))
+        script = daily_activity(rng, 8.0, hold_s=(1.0, 4.0))
         rec.write(os.path.join(folder, "rest", f"rest{k:02d}.csv"), *rec.record(script, 8.0))
     if streams:
         os.makedirs(os.path.join(folder, "streams"), exist_ok=True)

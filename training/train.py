@@ -235,8 +235,9 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
             if mixing:
                 fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
                                         settings.mix_per_take, window_s, settings.mix_prefix_share)
-                xe = np.concatenate([xe, np.stack(fx)])
-                ye = np.concatenate([ye, [labels.index(v) for v in fy]])
+                if fx:
+                    xe = np.concatenate([xe, np.stack(fx)])
+                    ye = np.concatenate([ye, [labels.index(v) for v in fy]])
             xb = torch.from_numpy(augment(xe, names, std, member_rng, aug, rate_channels))
             yb = torch.from_numpy(ye)
             order = torch.from_numpy(member_rng.permutation(len(yb)))

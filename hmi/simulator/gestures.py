@@ -117,6 +117,13 @@ def take_session(label: str, user: SimulatedUser, rng: np.random.Generator,
     return GestureSession([p], user, rng), before + p.duration_s + rng.uniform(*rest_s)
 
 
+def daily_activity(rng: np.random.Generator, duration_s: float, hold_s=(2.0, 8.0)):
+    """The head in daily use between gestures: looks about (turns up to 25°, nods 12°,
+    tilts 8°, each move 1.5-4 s) and holds each pose ``hold_s``."""
+    return activity_session(rng, duration_s, reach_deg=(25.0, 12.0, 8.0), move_s=(1.5, 4.0),
+                            hold_s=hold_s)
+
+
 def stream_session(labels: list[str], user: SimulatedUser, rng: np.random.Generator,
                    duration_s: float, gap_s: tuple[float, float] = (4.0, 10.0),
                    activity: bool = True) -> GestureSession:
@@ -126,6 +133,5 @@ def stream_session(labels: list[str], user: SimulatedUser, rng: np.random.Genera
         p = perform(str(rng.choice(labels)), t, user, rng)
         performances.append(p)
         t += p.duration_s + rng.uniform(*gap_s)
-    background = activity_session(rng, duration_s, reach_deg=(25.0, 12.0, 8.0), move_s=(1.5, 4.0),
-                                  hold_s=(2.0, 8.0)) if activity else None
+    background = daily_activity(rng, duration_s) if activity else None
     return GestureSession(performances, user, rng, background=background)
