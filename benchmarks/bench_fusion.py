@@ -24,11 +24,11 @@ import numpy as np
 from ahrs.filters import Madgwick
 from scipy.spatial.transform import Rotation
 
-from hmi import sessions
 from hmi.calibration.apply import StreamCalibrator
 from hmi.calibration.calibration_file import WispCalibration
 from hmi.fusion.orientation import FusionSettings, OrientationEstimator
 from hmi.io.samples import SampleBlock
+from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
 from hmi.simulator.motion import FIELD_UT, MagneticDisturbance, Rest, activity_session
 from hmi.simulator.system import VirtualWisp, wisp_errors
 
@@ -37,7 +37,7 @@ RATE = 40.0
 
 def calibrate(seed: int, sid: int) -> WispCalibration:
     """On the simulated rigs, with 9 pendulum runs."""
-    return sessions.calibrate_simulated_wisp(seed, sid, pendulum_orientations=range(0, 18, 2))
+    return calibrate_simulated_wisp(seed, sid, pendulum_orientations=range(0, 18, 2))
 
 
 def session(seed, sid, cal, motion, seconds, run):

@@ -28,11 +28,12 @@ import time
 import numpy as np
 from rich.console import Console
 
-from hmi import live
+from hmi import bundled
+from hmi.app import live_session
 from hmi.feedback.events import EventStream
 from hmi.io.sources import source_for_url
 from hmi.output.dry_run import DryRunOutput
-from hmi.simulator.head_user import demo_session
+from hmi.simulator.head_user import demo_session, demo_system
 from hmi.simulator.pty_port import PseudoTerminalPort
 from hmi.simulator.streamer import RealTimeStreamer
 
@@ -55,7 +56,7 @@ def base_station(link: str, seed: int, repeats: int, seconds: float) -> None:
     port.open()
     stop = threading.Event()
     try:
-        RealTimeStreamer(live.demo_system(seed, 15, repeats=repeats), port).run(stop, seconds)
+        RealTimeStreamer(demo_system(seed, 15, repeats=repeats), port).run(stop, seconds)
     finally:
         port.close()
 
@@ -68,7 +69,7 @@ def main() -> None:
     home = tempfile.mkdtemp(prefix="bench-live-")
     os.environ["WISP_HMI_HOME"] = home
     profile = os.path.join(home, "all15.toml")
-    text = open(os.path.join(live.BUNDLED_PROFILES, "head-mouse.toml"), encoding="utf-8").read()
+    text = open(os.path.join(bundled.profiles_folder(), "head-mouse.toml"), encoding="utf-8").read()
     extra = "".join(f'\n[[sensors]]\nid = {i}\nsite = "sensor"\ncalibration = '
                     f'"calibrations/wisp-{i}.json"\n' for i in range(2, 16))
     text = text.replace("[model]", extra.lstrip() + "\n[model]", 1)
@@ -90,7 +91,7 @@ def main() -> None:
     events.add_sink(lambda e: recognised.append(e) if e["kind"] == "recognised" else None)
     cpu0, wall0 = time.process_time(), time.monotonic()
     try:
-        live.run_live(profile_path=profile, source=source_for_url(link), backend=backend,
+        live_session.run_live(profile_path=profile, source=source_for_url(link), backend=backend,
                       user="bench", console=Console(file=io.StringIO()), events=events,
                       seconds=args.seconds, simulated_seed=args.seed, hotkeys=False, view=False)
     finally:

@@ -35,3 +35,7 @@ class ActionError(HmiError):
 
 class OutputError(HmiError):
     """An output backend cannot send input; the message says how to make it work."""
+
+
+class OutputFileError(HmiError):
+    """An output file cannot be written where it was asked for, or would replace something."""

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hmi import sessions
 from hmi.calibration.apply import CalibratedBlock, StreamCalibrator
 from hmi.cli import main
 from hmi.fusion.body import (
@@ -24,6 +23,7 @@ from hmi.fusion.orientation import (
     OrientationEstimator,
 )
 from hmi.io.samples import SampleBlock
+from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
 from hmi.simulator.motion import (
     MagneticDisturbance,
     MotionScript,
@@ -38,7 +38,7 @@ SEED, SID = 2, 5
 
 @pytest.fixture(scope="module")
 def calibration():
-    return sessions.calibrate_simulated_wisp(SEED, SID)
+    return calibrate_simulated_wisp(SEED, SID)
 
 
 def simulate(calibration, motion, seconds, run=0, sid=SID):
@@ -149,7 +149,7 @@ class _Forearm(MotionScript):
 
 
 def test_elbow_flexion_from_two_sensors(calibration):
-    other = sessions.calibrate_simulated_wisp(SEED, SID + 1)
+    other = calibrate_simulated_wisp(SEED, SID + 1)
     hanging = Rotation.from_euler("Y", 90, degrees=True)  # segment X pointing down
     upper_mount = Rotation.from_rotvec([0.2, 0.5, -0.3]).as_matrix()
     fore_mount = Rotation.from_rotvec([-0.6, 0.1, 0.4]).as_matrix()
@@ -218,7 +218,6 @@ def test_fuse_command_columns_and_bad_input(tmp_path, capsys):
 def test_live_angle_stage_neutral_then_recapture(calibration):
     from hmi.fusion.body import AngleStage, SegmentAlignment
     from hmi.fusion.orientation import FusionStage
-
     from hmi.simulator.motion import Sequence, hold, turn
 
     motion = Sequence(Rotation.identity(), [(3.0, hold()), (4.0, turn([0, 0, 1], 30.0, 4.0)),

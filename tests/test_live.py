@@ -15,12 +15,14 @@ import time
 import pytest
 from rich.console import Console
 
-from hmi import live
+from hmi import bundled
+from hmi.app import live_session
 from hmi.feedback.events import EventStream
-from hmi.io.sources.scheme_sim import SimulatedSource
 from hmi.output.dry_run import DryRunOutput
+from hmi.simulator.head_user import demo_system
+from hmi.simulator.source import SimulatedSource
 
-HEAD = open(os.path.join(live.BUNDLED_PROFILES, "head-mouse.toml"), encoding="utf-8").read()
+HEAD = open(os.path.join(bundled.profiles_folder(), "head-mouse.toml"), encoding="utf-8").read()
 DRAG = HEAD.replace('gesture = "nod"\naction = "click"', 'gesture = "nod"\naction = "drag_toggle"')
 
 
@@ -76,7 +78,7 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
     profile.write_text(DRAG)
     port = PseudoTerminalPort(str(tmp_path / "base-station"))
     port.open()
-    streamer = RealTimeStreamer(live.demo_system(seed=1, n_wisps=1), port)
+    streamer = RealTimeStreamer(demo_system(seed=1, n_wisps=1), port)
     stop = threading.Event()
     hardware = threading.Thread(target=streamer.run, args=(stop,), daemon=True)
     hardware.start()
@@ -104,7 +106,7 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
     threading.Thread(target=unplug_once_dragging, daemon=True).start()
     events = EventStream()
     try:
-        live.run_live(profile_path=str(profile), source=Watch(), backend=backend, user="d",
+        live_session.run_live(profile_path=str(profile), source=Watch(), backend=backend, user="d",
                       console=Console(file=io.StringIO()), events=events, seconds=9.0,
                       simulated_seed=1, hotkeys=False, view=False)
     finally:
@@ -144,7 +146,7 @@ def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch):
     profile.write_text(DRAG)
     out = io.StringIO()
     backend = DryRunOutput(out)
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=20.0, realtime=False)
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=20.0, realtime=False)
     from hmi.fusion.orientation import FusionStage
 
     real = FusionStage.process
@@ -157,7 +159,7 @@ def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch):
     monkeypatch.setattr(FusionStage, "process", failing)
     events = EventStream()
     with pytest.raises(RuntimeError, match="fusion broke"):
-        live.run_live(profile_path=str(profile), source=source, backend=backend, user="e",
+        live_session.run_live(profile_path=str(profile), source=source, backend=backend, user="e",
                       console=Console(file=io.StringIO()), events=events, simulated_seed=1,
                       hotkeys=False, view=False)
     ops, _ = _discrete(out.getvalue().splitlines())
@@ -170,7 +172,7 @@ def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path,
     profile = tmp_path / "p.toml"
     profile.write_text(HEAD)
     out = io.StringIO()
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=24.0, realtime=False)
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=24.0, realtime=False)
     edits = {8.0: HEAD.replace("gain_px_per_deg = 14.0", 'gain_px_per_deg = "fast"'),
              15.0: HEAD.replace('key = "enter"', 'key = "a"').replace("confirm = true", "")}
 
@@ -186,7 +188,7 @@ def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path,
             return batch
 
     events = EventStream()
-    live.run_live(profile_path=str(profile), source=Editing(), backend=DryRunOutput(out),
+    live_session.run_live(profile_path=str(profile), source=Editing(), backend=DryRunOutput(out),
                   user="r", console=Console(file=io.StringIO()), events=events,
                   simulated_seed=1, hotkeys=False, view=False)
     refused = [e for e in events.recent if e["kind"] == "rejected" and e.get("what") == "profile reload"]
@@ -202,21 +204,21 @@ def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path,
     assert any(e.get("what") == "profile reloaded" for e in events.recent)
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in live.BUNDLED_PROFILES.glob("*.toml")))
+@pytest.mark.parametrize("name", sorted(p.stem for p in bundled.profiles_folder().glob("*.toml")))
 def test_every_bundled_profile_builds_or_says_what_is_missing(name, tmp_path, monkeypatch):
     from hmi.errors import HmiError
     from hmi.profiles import schema
 
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
-    profile = schema.load(live.resolve_profile(name, "t"))
+    profile = schema.load(live_session.resolve_profile(name, "t"))
     if profile["model"]["path"] == "default":
-        built = live.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
+        built = live_session.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
                            events=EventStream(), simulated_seed=1)
         paused = profile["safety"]["start_paused"]  # then: until the neutral pose is captured
         assert built.pipeline.engine.mode == ("paused" if paused else "pointer")
     else:  # a model trained for that user: the message says how to get it
         with pytest.raises(HmiError, match="hmi train"):
-            live.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
+            live_session.build(profile, user="t", backend=DryRunOutput(io.StringIO()),
                        events=EventStream(), simulated_seed=1)
 
 
@@ -226,7 +228,7 @@ def _fast_run(tmp_path, monkeypatch, text, seconds=14.0, transform=None, loss=0.
     profile = tmp_path / "p.toml"
     profile.write_text(text)
     out = io.StringIO()
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1, packet_loss=loss),
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1, packet_loss=loss),
                              seconds=seconds, realtime=False)
 
     class Changed:
@@ -238,7 +240,7 @@ def _fast_run(tmp_path, monkeypatch, text, seconds=14.0, transform=None, loss=0.
             return transform(batch) if transform else batch
 
     events = EventStream()
-    live.run_live(profile_path=str(profile), source=Changed(), backend=DryRunOutput(out),
+    live_session.run_live(profile_path=str(profile), source=Changed(), backend=DryRunOutput(out),
                   user="f", console=Console(file=io.StringIO()), events=events,
                   simulated_seed=1, hotkeys=False, view=False)
     return _discrete(out.getvalue().splitlines()), events

@@ -14,6 +14,7 @@ import pytest
 from evdev import ecodes
 from rich.console import Console
 
+from hmi.app import live_session
 from hmi.errors import OutputError
 
 
@@ -89,18 +90,18 @@ def _reports(events):
 
 
 def test_pipeline_drives_a_uinput_device(kernel, tmp_path, monkeypatch):
-    from hmi import live
     from hmi.feedback.events import EventStream
-    from hmi.io.sources.scheme_sim import SimulatedSource
     from hmi.output.uinput import UinputOutput
+    from hmi.simulator.head_user import demo_system
+    from hmi.simulator.source import SimulatedSource
 
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
     backend = UinputOutput(devnode="/dev/null")
     assert kernel.created and kernel.name == "wisp-hmi virtual input"
     assert (ecodes.EV_KEY, ecodes.KEY_ENTER) in kernel.enabled
     assert (ecodes.EV_REL, ecodes.REL_WHEEL) in kernel.enabled
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1), seconds=24.0, realtime=False)
-    live.run_live(profile_path=live.resolve_profile("head-mouse", "u"), source=source,
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=24.0, realtime=False)
+    live_session.run_live(profile_path=live_session.resolve_profile("head-mouse", "u"), source=source,
                   backend=backend, user="u", console=Console(file=io.StringIO()),
                   events=EventStream(), simulated_seed=1, hotkeys=False, view=False)
     assert kernel.closed

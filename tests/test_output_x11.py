@@ -82,19 +82,20 @@ class Watcher:
 def test_pipeline_drives_x11_through_xtest(xvfb, tmp_path, monkeypatch):
     from Xlib import XK
 
-    from hmi import live
+    from hmi.app import live_session
     from hmi.feedback.events import EventStream
-    from hmi.io.sources.scheme_sim import SimulatedSource
     from hmi.output.x11 import X11Output
+    from hmi.simulator.head_user import demo_system
+    from hmi.simulator.source import SimulatedSource
 
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
     watcher = Watcher(xvfb)
     backend = X11Output()
     assert backend.screen_px == (1920, 1080)
-    source = SimulatedSource(live.demo_system(seed=1, n_wisps=1, repeats=1), seconds=24.0,
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1, repeats=1), seconds=24.0,
                              realtime=False)
     events = EventStream()
-    live.run_live(profile_path=live.resolve_profile("head-mouse", "x"), source=source,
+    live_session.run_live(profile_path=live_session.resolve_profile("head-mouse", "x"), source=source,
                   backend=backend, user="x", console=Console(file=io.StringIO()),
                   events=events, simulated_seed=1, hotkeys=False, view=False)
     got = watcher.events()

@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 
-from hmi import live
+from hmi.app import live_session
 from hmi.feedback.events import EventStream
 from hmi.io.decoder import StreamDecoder
 from hmi.output.dry_run import DryRunOutput
@@ -58,7 +58,7 @@ def test_a_user_with_30_percent_range_reaches_the_corners_and_clicks_32px_target
     out = io.StringIO()
     backend = DryRunOutput(out)
     events = EventStream()
-    built = live.build(schema.load(str(path)), user="p", backend=backend, events=events,
+    built = live_session.build(schema.load(str(path)), user="p", backend=backend, events=events,
                        simulated_seed=3)
     gains = (built.pipeline.pointer.settings.gain_x_px_per_deg,
              built.pipeline.pointer.settings.gain_y_px_per_deg)

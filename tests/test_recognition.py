@@ -125,7 +125,7 @@ def test_runtime_refuses_mismatches(model_path, tmp_path, capsys):
     assert code == 2 and "lacks the channel(s) gyro_x_dps" in capsys.readouterr().err
     assert not (tmp_path / "e.csv").exists()
     import onnx
-    from onnx import helper, TensorProto
+    from onnx import TensorProto, helper
 
     graph = helper.make_graph([helper.make_node("Identity", ["x"], ["y"])], "g",
                               [helper.make_tensor_value_info("x", TensorProto.FLOAT, [None, 9, 64])],
@@ -255,9 +255,9 @@ def test_fixed_windows_pad_and_cut_around_the_movement():
 
 
 def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
+    from hmi.simulator.gestures import SimulatedUser
     from training.simulated_dataset import write_dataset
     from training.train import TrainSettings, plan_windows
-    from hmi.simulator.gestures import SimulatedUser
 
     slow = tmp_path / "slow"
     write_dataset(str(slow), seed=4, gestures=("circle", "flick"), takes=3, rest_takes=1,

@@ -8,14 +8,13 @@ import time
 
 import numpy as np
 import pytest
+from conftest import streaming
 
 from hmi.errors import RecordingError
 from hmi.io.decoder import StreamDecoder
 from hmi.io.recording import LogWriter, read_log
 from hmi.io.samples import LinkEvent, StreamBatch
 from hmi.simulator.system import SimulationSettings, WispSystem
-
-from conftest import streaming
 
 
 def write_session(path, n_steps=30, **settings):

@@ -5,12 +5,11 @@ import time
 
 import numpy as np
 import pytest
+from conftest import streaming
 
 from hmi.io.recording import LogWriter, read_log
 from hmi.io.sources.scheme_serial import SerialSource
 from hmi.simulator.system import SimulationSettings, WispSystem
-
-from conftest import streaming
 
 
 def read_until_done(source, done, idle_s=0.4, on_batch=None):

@@ -13,13 +13,14 @@ import os
 import sys
 import tempfile
 
+from hmi import bundled
 from hmi.recognition.dataset import load_dataset
 from hmi.recognition.features import default_spec
 from training.export import export_model
 from training.simulated_dataset import write_dataset
 from training.train import TrainSettings, fit, plan_windows
 
-OUT = os.path.join(os.path.dirname(__file__), "..", "models", "default.onnx")
+OUT = str(bundled.model_path())
 
 
 def train_simulated_user(user_seed: int, out: str) -> list[str]:

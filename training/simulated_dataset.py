@@ -8,12 +8,11 @@ import os
 
 import numpy as np
 
-from hmi import sessions
 from hmi.calibration.apply import StreamCalibrator
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.io.samples import SampleBlock
-from hmi.simulator.gestures import (GESTURES, SimulatedUser, daily_activity, stream_session,
-                                    take_session)
+from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
+from hmi.simulator.gestures import GESTURES, SimulatedUser, daily_activity, stream_session, take_session
 from hmi.simulator.system import VirtualWisp, wisp_errors
 
 COLUMNS = ("t_s", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
@@ -24,7 +23,7 @@ class SimulatedRecorder:
 
     def __init__(self, seed: int, sensor: int = 1):
         self.seed, self.sensor = seed, sensor
-        self.calibration = sessions.calibrate_simulated_wisp(seed, sensor)
+        self.calibration = calibrate_simulated_wisp(seed, sensor)
         self._run = 0
 
     def record(self, motion, seconds: float):

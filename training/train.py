@@ -29,7 +29,6 @@ from hmi.recognition.features import FeatureSpec, default_spec, resample, select
 from training.augment import AugmentSettings, augment
 from training.model import Ensemble, GestureCNN
 
-
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
 

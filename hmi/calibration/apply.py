@@ -115,3 +115,32 @@ class StreamCalibrator:
             gyro_dps=np.einsum("ij,nj->ni", gyro_cal.matrix, counts[:, 3:6] - bias),
             mag_norm=mag_cal.apply(counts[:, 6:9]) if mag_cal else None,
         )
+
+
+def calibrated_columns(blocks: list[SampleBlock], cals: dict[int, WispCalibration]
+                       ) -> tuple[tuple[str, ...], list[np.ndarray], list[str]]:
+    """Calibrated columns for an export, per block: (column names, one (n, 9) float array
+    per block, notes). Each sensor takes its own calibration; sensors without one (or
+    sections a file lacks) get NaN."""
+    from hmi.io.recording import join_blocks
+
+    columns = tuple(c for names in CALIBRATED_COLUMNS.values() for c in names)
+    per_sensor, notes = {}, []
+    for sid, cal in cals.items():
+        mine = [b for b in blocks if b.sensor_id == sid]
+        if not mine:
+            notes.append(f"sensor {sid} (from its calibration file) is not in the recording")
+            continue
+        joined = join_blocks(mine, sid)
+        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts)
+        arrays, cal_notes = calibrate_recording(cal, rec)
+        notes += [f"sensor {sid}: {note}" for note in cal_notes]
+        values = np.full((len(joined), len(columns)), np.nan)
+        for section, names in CALIBRATED_COLUMNS.items():
+            if section in arrays:
+                at = columns.index(names[0])
+                values[:, at:at + 3] = arrays[section]
+        per_sensor[sid] = iter(np.split(values, np.cumsum([len(b) for b in mine])[:-1]))
+    extra = [next(per_sensor[b.sensor_id]) if b.sensor_id in per_sensor
+             else np.full((len(b), len(columns)), np.nan) for b in blocks]
+    return columns, extra, notes

@@ -16,7 +16,7 @@ import numpy as np
 
 from hmi import __version__
 from hmi.errors import CalibrationError
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 
 FORMAT = "wisp-hmi calibration"
 VERSION = 1

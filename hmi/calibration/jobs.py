@@ -17,8 +17,8 @@ from hmi.calibration.accelerometer import (
     find_poses,
 )
 from hmi.calibration.apply import CALIBRATED_COLUMNS, calibrate_recording
-from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
 from hmi.calibration.gyro_from_poses import PoseGyroCalibrator
+from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
 from hmi.calibration.magnetometer import (
     EllipsoidCalibrator,
     MinMaxCalibrator,
@@ -26,7 +26,7 @@ from hmi.calibration.magnetometer import (
 )
 from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 
 MAX_MISS_DEG = 25.0
 

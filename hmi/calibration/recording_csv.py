@@ -168,7 +168,7 @@ def read_encoder(path: str) -> EncoderRecording:
 
 def write_recording_csv(path: str, t_s: np.ndarray, counts: np.ndarray) -> None:
     """Write a raw recording (t_s + the 9 count columns), atomically."""
-    from hmi.io.atomic_file import atomic_write
+    from hmi.files import atomic_write
 
     lines = [",".join(("t_s", *CHANNELS)) + "\n"]
     lines += [f"{t:.4f}," + ",".join(str(int(v)) for v in row) + "\n"
@@ -177,6 +177,6 @@ def write_recording_csv(path: str, t_s: np.ndarray, counts: np.ndarray) -> None:
 
 
 def write_encoder_csv(path: str, t_s: np.ndarray, angle_deg: np.ndarray) -> None:
-    from hmi.io.atomic_file import atomic_write
+    from hmi.files import atomic_write
 
     atomic_write(path, ["t_s,angle_deg\n", *(f"{t:.6f},{a:.5f}\n" for t, a in zip(t_s, angle_deg))])

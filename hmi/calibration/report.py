@@ -20,7 +20,7 @@ from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
 from hmi.calibration.magnetometer import GimbalReference, GimbalRun
 from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.io.figures import pyplot, save
 
 PAPER_TABLE_1 = {
@@ -61,14 +61,17 @@ def mag_errors(runtime: cf.SensorCalibration, reference: GimbalReference, counts
     return np.linalg.norm(runtime.apply(counts) - reference.transform(counts), axis=1)
 
 
-def write_report(args) -> list[str]:
-    cal = cf.load(args.cal)
-    os.makedirs(args.out, exist_ok=True)
+def write_report(*, cal_path: str, out: str, sensor: int | None = None,
+                 accel_path: str | None = None, runs: list[tuple[str, str]] = (),
+                 mag_path: str | None = None,
+                 gimbal: list[tuple[str, str, str]] = ()) -> list[str]:
+    cal = cf.load(cal_path)
+    os.makedirs(out, exist_ok=True)
     rows, lines, figures = [], [], []
     plt = pyplot()
-    if args.accel:
-        acc = cal.require("accelerometer", args.cal, "hmi calibrate accel")
-        rec = read_recording(args.accel, args.sensor)
+    if accel_path:
+        acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
+        rec = read_recording(accel_path, sensor)
         err, means = accel_errors(acc, rec)
         rows += [("Acc. mean error (m/s²)", err.mean()), ("Acc. error std. dev. (m/s²)", err.std())]
         fig, ax = plt.subplots(1, 2, figsize=(10, 4))
@@ -79,10 +82,10 @@ def write_report(args) -> list[str]:
                   title="pose coverage", xlim=(-180, 180), ylim=(-90, 90))
         ax[1].bar(range(len(means)), 1000 * (np.linalg.norm(means, axis=1) - 9.81))
         ax[1].set(xlabel="pose", ylabel="|a| - g (mm/s²)", title="pose residuals")
-        figures.append(_save(fig, args.out, "accel_poses.png"))
-    if args.run:
-        cal.require("gyroscope", args.cal, "hmi calibrate gyro")
-        runs = [PendulumRun(read_recording(r, args.sensor), read_encoder(e)) for r, e in args.run]
+        figures.append(_save(fig, out, "accel_poses.png"))
+    if runs:
+        cal.require("gyroscope", cal_path, "hmi calibrate gyro")
+        runs = [PendulumRun(read_recording(r, sensor), read_encoder(e)) for r, e in runs]
         err, example = gyro_errors(cal, runs)
         rows += [("Gyro mean error (°/s)", err.mean()), ("Gyro error std. dev. (°/s)", err.std())]
         fig, ax = plt.subplots(figsize=(10, 4))
@@ -90,14 +93,14 @@ def write_report(args) -> list[str]:
         ax.plot(example[0], label="calibrated gyroscope about the axis", alpha=0.7)
         ax.set(xlabel="sample", ylabel="deg/s", title="pendulum alignment (first run)")
         ax.legend()
-        figures.append(_save(fig, args.out, "gyro_pendulum.png"))
-    if args.mag:
-        mag = cal.require("magnetometer", args.cal, "hmi calibrate mag")
-        counts = read_recording(args.mag, args.sensor).group("mag")
-        if args.gimbal:
+        figures.append(_save(fig, out, "gyro_pendulum.png"))
+    if mag_path:
+        mag = cal.require("magnetometer", cal_path, "hmi calibrate mag")
+        counts = read_recording(mag_path, sensor).group("mag")
+        if gimbal:
             runs = []
-            for mounting, rec_path, enc_path in args.gimbal:
-                rec, enc = read_recording(rec_path, args.sensor), read_encoder(enc_path)
+            for mounting, rec_path, enc_path in gimbal:
+                rec, enc = read_recording(rec_path, sensor), read_encoder(enc_path)
                 runs.append(GimbalRun(rec.t_s, rec.group("mag"), enc.t_s, enc.angle_deg, mounting))
             err = mag_errors(mag, GimbalReference().fit(runs), counts)
             rows += [("Mag. mean error", err.mean()), ("Mag. error std. dev.", err.std())]
@@ -110,17 +113,17 @@ def write_report(args) -> list[str]:
                    np.degrees(np.arcsin(np.clip(m[:, 2], -1, 1))), s=2)
         ax.set(xlabel="azimuth of the field (deg)", ylabel="elevation (deg)",
                title="magnetometer coverage", xlim=(-180, 180), ylim=(-90, 90))
-        figures.append(_save(fig, args.out, "mag_coverage.png"))
+        figures.append(_save(fig, out, "mag_coverage.png"))
     if not rows:
         raise CalibrationError("nothing to report: give --accel, --run or --mag (with --gimbal)")
     table = ["| metric | this WISP | paper WISP 3 | 4 | 5 | 6 |", "|---|---|---|---|---|---|"]
     for name, value in rows:
         paper = " | ".join(f"{v:g}" for v in PAPER_TABLE_1[name])
         table.append(f"| {name} | {value:.4g} | {paper} |")
-    text = [f"# Calibration report for {args.cal}", "", *table, "",
+    text = [f"# Calibration report for {cal_path}", "", *table, "",
             *(f"![{f}]({f})" for f in figures), ""]
-    atomic_write(os.path.join(args.out, "report.md"), ["\n".join(text)])
-    return [*table, *lines, f"wrote {os.path.join(args.out, 'report.md')} and {len(figures)} plots"]
+    atomic_write(os.path.join(out, "report.md"), ["\n".join(text)])
+    return [*table, *lines, f"wrote {os.path.join(out, 'report.md')} and {len(figures)} plots"]
 
 
 def _save(fig, folder: str, name: str) -> str:

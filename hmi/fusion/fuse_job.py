@@ -14,9 +14,9 @@ from hmi.calibration import calibration_file as cf
 from hmi.calibration.apply import CALIBRATED_COLUMNS, CalibratedBlock, calibrate_recording
 from hmi.calibration.recording_csv import check_time, read_recording, read_table
 from hmi.errors import HmiError
+from hmi.files import atomic_write
 from hmi.fusion.body import AnatomicalAngles, BodySite, SegmentAlignment
 from hmi.fusion.orientation import FLAG_REST, FusionSettings, OrientationEstimator
-from hmi.io.atomic_file import atomic_write
 
 NEUTRAL_S = 1.0
 

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.signal import find_peaks
 
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.io.figures import pyplot, save
 
 

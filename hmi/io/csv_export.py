@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.io.protocol import CHANNELS
 from hmi.io.samples import SampleBlock
 

@@ -30,7 +30,6 @@ from hmi.io.protocol import (
 )
 from hmi.io.samples import Gap, SampleBlock, SensorCounters, StreamBatch, StreamCounters
 
-
 _SYNC0 = SYNC[0]
 _HALF = SEQ_MODULO // 2
 _PACKET_RATE_HZ = 1.0 / FRAME_PERIOD_S

@@ -7,7 +7,7 @@ import tomllib
 
 import tomlkit
 
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.profiles.schema import SECTIONS, ProfileError, load, validate
 
 _STEP = re.compile(r"^([a-z_]+)(?:\[(\d+)\])?$")

@@ -128,3 +128,52 @@ def consistency_checks(features: dict[str, list[np.ndarray]]) -> dict[tuple[str,
                     problems.append(f"too similar to {other}")
             out[(label, i)] = problems
     return out
+
+
+TAKE_CHANNELS = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps",
+                 "gyro_z_dps")
+"""The columns of a recorded take, after ``t_s`` (the dataset layout, docs/recognition.md)."""
+_MARGIN_S = 0.5
+
+
+@dataclass(frozen=True)
+class Cut:
+    """One slot of a session cut from the recorded stream, with its checks."""
+
+    slot: Slot
+    t_s: np.ndarray
+    """(n,) float64, seconds from the session's first sample."""
+    x: np.ndarray
+    """(n, 6) float64: :data:`TAKE_CHANNELS`."""
+    faults: list[str]
+    """The take cannot be used as recorded (too short, too little movement, clipped)."""
+    warnings: list[str]
+    """It may not be what was meant (inconsistent, too similar to another gesture)."""
+
+
+def cut_session(slots: list[Slot], t_s: np.ndarray, acc_mps2: np.ndarray,
+                gyro_dps: np.ndarray) -> list[Cut]:
+    """Every slot's stretch of the session (0.5 s either side), each take checked alone and
+    against the other takes. ``t_s`` counts from the session's first sample."""
+    from hmi.recognition.features import default_spec
+
+    x = np.hstack([acc_mps2, gyro_dps])
+    spec = default_spec(list(TAKE_CHANNELS))
+    order = [TAKE_CHANNELS.index(c) for c in spec.channels]
+    parts, feats = [], {}
+    for slot in slots:
+        sel = (t_s >= slot.start_s - _MARGIN_S) & (t_s <= slot.start_s + slot.duration_s + _MARGIN_S)
+        parts.append((slot, t_s[sel], x[sel]))
+        if slot.kind == "take" and sel.sum() > 10:
+            feats.setdefault(slot.label, []).append(take_features(t_s[sel], x[sel][:, order], spec))
+    similar = consistency_checks(feats)
+    return [Cut(slot, ts, xs,
+                movement_checks(ts, xs[:, 3:6]) if slot.kind == "take" else [],
+                similar.get((slot.label, slot.index), []) if slot.kind == "take" else [])
+            for slot, ts, xs in parts]
+
+
+def take_csv(t_s: np.ndarray, x: np.ndarray) -> list[str]:
+    """A take as the dataset's CSV lines (header first)."""
+    return ["t_s," + ",".join(TAKE_CHANNELS) + "\n",
+            *(f"{a:.3f}," + ",".join(f"{v:.4f}" for v in row) + "\n" for a, row in zip(t_s, x))]

@@ -129,3 +129,14 @@ class PointingUser(MotionScript):
         step = np.clip(wanted - self._angles, -self.max_rate * dt_s, self.max_rate * dt_s)
         self._angles = self._angles + step
         self.head.append(t_s + dt_s, 0.0, self._angles[1], self._angles[0])
+
+
+def demo_system(seed: int, n_wisps: int, repeats: int = 20, packet_loss: float = 0.0,
+                byte_error_rate: float = 0.0):
+    """WISP 1 on the demo user's head (the script again and again); the others worn by
+    people going about their day, for the load."""
+    from hmi.simulator.system import SimulationSettings, WispSystem
+
+    motion, _ = demo_session(seed, repeats=repeats)
+    return WispSystem(SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
+                                         byte_error_rate=byte_error_rate), motions={1: motion})

@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from hmi.calibration.recording_csv import write_encoder_csv, write_recording_csv
-from hmi.io.atomic_file import atomic_write
+from hmi.files import atomic_write
 from hmi.simulator import rigs
 from hmi.simulator.system import wisp_errors
 

@@ -20,6 +20,8 @@ import numpy as np
 
 from hmi.errors import SimulationError
 from hmi.io.protocol import (
+    FLAG_LOW_BATTERY,
+    FLAG_RESET,
     FRAME_PERIOD_S,
     HEADER_LEN,
     MAX_WISPS,
@@ -28,8 +30,6 @@ from hmi.io.protocol import (
     SENSOR_FRAME_LEN,
     SEQ_MODULO,
     SLOTS_PER_CHANNEL,
-    FLAG_LOW_BATTERY,
-    FLAG_RESET,
     encode_radio_payloads,
     frame_radio_payloads,
 )

@@ -4,8 +4,9 @@
 - a device path or any pyserial URL (``/dev/ttyUSB0``, ``COM3``, ``socket://host:port``,
   ``rfc2217://``, ``loop://``): the base station, read live (scheme_serial);
 - ``replay:FILE``: a recording log or a byte capture played back (scheme_replay);
-- ``sim:`` with options, e.g. ``sim:?wisps=4&seed=2&loss=0.02``: the simulator in-process
-  (scheme_sim).
+- more schemes from the caller: ``source_for_url(url, schemes={"sim": factory})``. The
+  composition root (``hmi.app.sources``) adds ``sim:``, the simulator in-process, so that
+  this package never imports the simulator (and nothing here needs a pseudo-terminal).
 
 Every source gives the same thing: :class:`hmi.io.samples.StreamBatch` from ``poll``.
 """
@@ -13,7 +14,7 @@ Every source gives the same thing: :class:`hmi.io.samples.StreamBatch` from ``po
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Protocol
 from urllib.parse import parse_qs
 
@@ -52,17 +53,22 @@ def parse_options(query: str, allowed: dict[str, type], url: str) -> dict:
     return options
 
 
+SchemeFactory = Callable[..., Source]
+"""``factory(url, realtime=..., clock=...)`` -> a source for a URL of its scheme."""
+
+
 def source_for_url(url: str, *, realtime: bool = True,
-                   clock: Callable[[], float] = time.monotonic) -> Source:
-    """The source for a URL (see the module docstring)."""
+                   clock: Callable[[], float] = time.monotonic,
+                   schemes: Mapping[str, SchemeFactory] | None = None) -> Source:
+    """The source for a URL (see the module docstring); ``schemes`` maps more URL schemes
+    (``"sim"`` for ``sim:...``) to the factories that open them."""
     if url.startswith("replay:"):
         from hmi.io.sources.scheme_replay import ReplaySource
 
         return ReplaySource(url[len("replay:"):], realtime=realtime, clock=clock)
-    if url.startswith("sim:"):
-        from hmi.io.sources.scheme_sim import SimulatedSource
-
-        return SimulatedSource.from_url(url, realtime=realtime, clock=clock)
+    scheme = url.split(":", 1)[0] if ":" in url else ""
+    if schemes and scheme in schemes:
+        return schemes[scheme](url, realtime=realtime, clock=clock)
     from hmi.io.sources.scheme_serial import SerialSource
 
     return SerialSource(url, clock=clock)

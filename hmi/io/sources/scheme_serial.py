@@ -6,8 +6,8 @@ import time
 from collections.abc import Callable
 
 from hmi.io.decoder import StreamDecoder
-from hmi.io.serial_port import SerialReader
 from hmi.io.samples import StreamBatch, StreamCounters
+from hmi.io.serial_port import SerialReader
 
 
 class SerialSource:

@@ -33,9 +33,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.onnx")
     p.add_argument("--input", required=True, metavar="STREAM.csv")
     p.add_argument("--out", required=True, metavar="EVENTS.csv")
+    p.add_argument("--force", action="store_true", help="replace EVENTS.csv if it exists")
 
 
-def add_recording_parser(sub) -> None:
     p = sub.add_parser("record-gestures", help="a guided session recording gesture takes",
                        description="Prompts the user take by take ('get ready - nod now - "
                        "rest'), then rest and ordinary activity; checks every take (too short, "
@@ -55,17 +55,24 @@ def add_recording_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=1)
 
 
-def run_record_gestures(args, console) -> list[str]:
-    from hmi import sessions
+def record_gestures(args, console) -> list[str]:
+    from hmi.app.guided import run_record_gestures, session_source_and_calibration
     from hmi.recognition.recording_session import schedule
 
     gestures = [g.strip() for g in args.gestures.split(",") if g.strip()]
     if not gestures or "rest" in gestures:
         raise HmiError("--gestures names the gestures to record (rest is recorded anyway)")
     slots = schedule(gestures, args.takes)
-    source, calibration = sessions.session_source_and_calibration(
-        args, lambda: sessions.simulated_recording_source(
-            seed=args.seed, sensor=args.sensor, slots=slots, realtime=not args.fast))
+
+    def simulated():
+        from hmi.simulator.guided_users import simulated_recording_source
+
+        return simulated_recording_source(seed=args.seed, sensor=args.sensor, slots=slots,
+                                          realtime=not args.fast)
+
+    source, calibration = session_source_and_calibration(
+        source_url=args.source, cal_path=args.cal, simulate=args.simulate, seed=args.seed,
+        sensor=args.sensor, simulated=simulated)
 
     def review(label, index, faults, warnings):
         head = f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
@@ -77,8 +84,8 @@ def run_record_gestures(args, console) -> list[str]:
         answer = console.input(head + "  [Enter] keep, d delete, or a new label: ").strip()
         return "keep" if not answer else "delete" if answer == "d" else answer
 
-    return sessions.run_record_gestures(source=source, sensor=args.sensor, calibration=calibration,
-                                   slots=slots, folder=args.data, review=review, console=console)
+    return run_record_gestures(source=source, sensor=args.sensor, calibration=calibration,
+                               slots=slots, folder=args.data, review=review, console=console)
 
 
 def run_train(argv: list[str]) -> int:
@@ -89,11 +96,11 @@ def run_train(argv: list[str]) -> int:
         print("hmi train: PyTorch is not installed: pip install 'wisp-hmi[training]' (CPU: "
               "torch==2.13.0)", file=sys.stderr)
         return 2
-    return subprocess.call([sys.executable, "-m", "training.train", *argv])
+    return subprocess.call([sys.executable, "-P", "-m", "training.train", *argv])
 
 
 def _cross_validate(data: str) -> dict:
-    proc = subprocess.run([sys.executable, "-m", "training.crossval", "--data", data],
+    proc = subprocess.run([sys.executable, "-P", "-m", "training.crossval", "--data", data],
                           capture_output=True, text=True)
     if proc.returncode != 0:
         message = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "failed"
@@ -103,45 +110,51 @@ def _cross_validate(data: str) -> dict:
     return json.loads(proc.stdout)
 
 
-def dispatch(args, console) -> list[str]:
-    if args.job == "record-gestures":
-        return run_record_gestures(args, console)
+def evaluate(args, _console) -> list[str]:
     from hmi.recognition.onnx_model import GestureModel
 
     model = GestureModel(args.model)
-    if args.job == "evaluate":
-        from hmi.recognition.dataset import load_dataset
-        from hmi.recognition.evaluation import (
-            evaluate_streams,
-            evaluate_takes,
-            plot_confusion,
-            plot_cross_validation,
-            plot_per_class,
-            plot_streams,
-        )
+    from hmi.recognition.dataset import load_dataset
+    from hmi.recognition.evaluation import (
+        evaluate_streams,
+        evaluate_takes,
+        plot_confusion,
+        plot_cross_validation,
+        plot_per_class,
+        plot_streams,
+    )
 
-        data = load_dataset(args.data, min_takes=1)
-        result = {**evaluate_takes(model, data), **evaluate_streams(model, data)}
-        if not result:
-            raise HmiError(f"{args.data} has nothing to evaluate on")
-        plots = []
-        if args.plots and "confusion" in result:
-            plots += [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
-        if args.plots and "event_f1" in result:
-            plots.append(plot_streams(result, args.plots))
-        if args.cross_validate:
-            result["cross_validation"] = _cross_validate(args.data)
-            if args.plots:
-                plots.append(plot_cross_validation(result["cross_validation"], args.plots))
-        if plots:
-            result["plots"] = plots
-        return [json.dumps(result, indent=2)]
-    from hmi.io.atomic_file import atomic_write
+    data = load_dataset(args.data, min_takes=1)
+    result = {**evaluate_takes(model, data), **evaluate_streams(model, data)}
+    if not result:
+        raise HmiError(f"{args.data} has nothing to evaluate on")
+    plots = []
+    if args.plots and "confusion" in result:
+        plots += [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
+    if args.plots and "event_f1" in result:
+        plots.append(plot_streams(result, args.plots))
+    if args.cross_validate:
+        result["cross_validation"] = _cross_validate(args.data)
+        if args.plots:
+            plots.append(plot_cross_validation(result["cross_validation"], args.plots))
+    if plots:
+        result["plots"] = plots
+    return [json.dumps(result, indent=2)]
+
+
+def recognize(args, _console) -> list[str]:
+    from hmi.files import atomic_write, check_output
     from hmi.recognition.dataset import read_csv_recording
+    from hmi.recognition.onnx_model import GestureModel
     from hmi.recognition.recognizer import recognize_recording
 
+    check_output(args.out, force=args.force, inputs=[args.input, args.model])
+    model = GestureModel(args.model)
     rec = read_csv_recording(args.input)
     events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), args.input)
     atomic_write(args.out, ["t_s,label,confidence\n",
                             *(f"{e.t_s:.3f},{e.label},{e.confidence:.3f}\n" for e in events)])
     return [f"{len(events)} gestures found; wrote {args.out}"]
+
+
+JOBS = {"evaluate": evaluate, "recognize": recognize, "record-gestures": record_gestures}

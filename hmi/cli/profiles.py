@@ -24,7 +24,7 @@ def add_parsers(sub) -> None:
     s.add_argument("b", metavar="B.toml")
 
 
-def dispatch(args) -> list[str]:
+def profile(args, _console) -> list[str]:
     from hmi.profiles import editing
     from hmi.profiles.schema import load
 
@@ -37,3 +37,6 @@ def dispatch(args) -> list[str]:
     if args.step == "set":
         return editing.set_value(args.profile, args.field, args.value)
     return editing.diff(args.a, args.b)
+
+
+JOBS = {"profile": profile}

@@ -16,6 +16,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--out", required=True, metavar="OUT.csv")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")
     p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    p.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="sample rate (default: from t_s)")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer (heading drifts)")
@@ -38,19 +39,33 @@ def add_parsers(sub) -> None:
     p.add_argument("--seed", type=int, default=1)
 
 
-def dispatch(args, console) -> list[str]:
-    if args.job == "fuse":
-        from hmi.fusion.fuse_job import fuse_csv
+def fuse(args, _console) -> list[str]:
+    from hmi.files import check_output
+    from hmi.fusion.fuse_job import fuse_csv
 
-        return fuse_csv(args.input, args.out, cal_path=args.cal, sensor=args.sensor,
-                        rate_hz=args.rate, use_mag=not args.no_mag, site=args.site)
-    from hmi import sessions
+    check_output(args.out, force=args.force, inputs=[args.input, args.cal])
+    return fuse_csv(args.input, args.out, cal_path=args.cal, sensor=args.sensor,
+                    rate_hz=args.rate, use_mag=not args.no_mag, site=args.site)
+
+
+def rom(args, console) -> list[str]:
+    from hmi.app.guided import run_rom, session_source_and_calibration
     from hmi.fusion.rom import protocol
 
     site = BodySite.named(args.site)
-    source, calibration = sessions.session_source_and_calibration(
-        args, lambda: sessions.simulated_rom_source(
-            seed=args.seed, sensor=args.sensor, site=site, phases=protocol(site.angle_names),
-            reach_deg=(50.0, 35.0, 25.0), realtime=not args.fast)[0])
-    return sessions.run_rom(source=source, sensor=args.sensor, site_name=args.site,
-                            calibration=calibration, user=args.user, console=console)
+
+    def simulated():
+        from hmi.simulator.guided_users import simulated_rom_source
+
+        return simulated_rom_source(seed=args.seed, sensor=args.sensor, site=site,
+                                    phases=protocol(site.angle_names),
+                                    reach_deg=(50.0, 35.0, 25.0), realtime=not args.fast)[0]
+
+    source, calibration = session_source_and_calibration(
+        source_url=args.source, cal_path=args.cal, simulate=args.simulate, seed=args.seed,
+        sensor=args.sensor, simulated=simulated)
+    return run_rom(source=source, sensor=args.sensor, site_name=args.site,
+                   calibration=calibration, user=args.user, console=console)
+
+
+JOBS = {"fuse": fuse, "rom": rom}

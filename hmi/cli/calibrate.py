@@ -112,13 +112,15 @@ def add_parsers(sub) -> None:
     rig.add_argument("--out", required=True, metavar="PREFIX")
 
 
-def dispatch(args, console=None) -> list[str]:
-    if args.job == "rig":
-        from hmi.simulator.rig_files import write_rig
+def rig(args, _console) -> list[str]:
+    from hmi.simulator.rig_files import write_rig
 
-        return write_rig(args.rig, seed=args.seed, sensor=args.sensor, out=args.out,
-                         orientation=args.orientation, mounting=args.mounting,
-                         feedback=args.feedback)
+    return write_rig(args.rig, seed=args.seed, sensor=args.sensor, out=args.out,
+                     orientation=args.orientation, mounting=args.mounting,
+                     feedback=args.feedback)
+
+
+def calibrate(args, console) -> list[str]:
     from hmi.calibration import jobs
 
     if args.step == "accel":
@@ -133,9 +135,9 @@ def dispatch(args, console=None) -> list[str]:
         if args.source:
             if args.sensor is None:
                 raise CalibrationError("live calibration needs --sensor ID (hmi demo shows the ids)")
-            from hmi import sessions
+            from hmi.app.guided import run_calibrate_mag_live
 
-            recording = sessions.run_calibrate_mag_live(
+            recording = run_calibrate_mag_live(
                 url=args.source, sensor=args.sensor, seconds=args.seconds,
                 csv_out=os.path.splitext(args.out)[0] + ".mag-rotation.csv", console=console)
         elif recording is None:
@@ -147,4 +149,9 @@ def dispatch(args, console=None) -> list[str]:
         return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)
     from hmi.calibration.report import write_report
 
-    return write_report(args)
+    return write_report(cal_path=args.cal, out=args.out, sensor=args.sensor,
+                        accel_path=args.accel, runs=[tuple(r) for r in args.run],
+                        mag_path=args.mag, gimbal=[tuple(g) for g in args.gimbal])
+
+
+JOBS = {"calibrate": calibrate, "rig": rig}

@@ -1,7 +1,7 @@
-"""The live pipeline, wired: ``hmi run`` and ``hmi demo``. Part of the composition root
-with app.py (whose ``stream`` loop it uses): it reads the profile, finds the calibrations,
-the model and the range of motion, builds every stage and the output, runs the loop, and
-guarantees that whatever way the loop ends - the end of the source, Ctrl-C, SIGTERM, an
+"""The live pipeline, wired: ``hmi run`` and ``hmi demo``. :class:`LiveSession` reads the
+profile, finds the calibrations, the model and the range of motion, builds every stage and
+the output (:func:`build`), runs the ``stream`` loop, reloads the profile when it changes,
+and guarantees that whatever way the loop ends - the end of the source, Ctrl-C, SIGTERM, an
 emergency stop or an exception in any stage - everything held is released."""
 
 from __future__ import annotations
@@ -15,23 +15,20 @@ from pathlib import Path
 
 from rich.console import Console
 
+from hmi import bundled
 from hmi.actions.bindings import bindings_from_profile
 from hmi.actions.engine import ActionEngine, EngineSettings
 from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
 from hmi.actions.safety import SafeOutput, SafetySettings
-from hmi.app import stream
+from hmi.app.data_home import user_paths
+from hmi.app.streaming import stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
 from hmi.io.sources import Source
-from hmi.paths import user_paths
 from hmi.profiles import schema
 
-ROOT = Path(__file__).resolve().parent.parent
-BUNDLED_MODEL = ROOT / "models" / "default.onnx"
-BUNDLED_PROFILES = ROOT / "profiles"
-DEFAULT_PROFILE = "head-mouse"
 _POLL_S = 0.02
 _RELOAD_EVERY_S = 1.0
 
@@ -39,14 +36,14 @@ _RELOAD_EVERY_S = 1.0
 def resolve_profile(name: str, user: str) -> str:
     """A path, or a name in the user's profiles folder, or one of the bundled examples."""
     candidates = [name, str(user_paths(user).folder / "profiles" / name),
-                  str(BUNDLED_PROFILES / name)]
+                  str(bundled.profiles_folder() / name)]
     for c in candidates:
         for path in (c, c + ".toml"):
             if os.path.isfile(path):
                 return path
-    bundled = ", ".join(sorted(p.stem for p in BUNDLED_PROFILES.glob("*.toml")))
+    examples = ", ".join(bundled.example_profiles())
     raise HmiError(f"no profile {name!r} (looked in the current folder, the user's profiles "
-                   f"folder and the bundled ones: {bundled})")
+                   f"folder and the bundled ones: {examples})")
 
 
 def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
@@ -82,11 +79,11 @@ def _calibrations(profile: dict, user: str, simulated_seed: int | None):
         if path is not None and path.is_file():
             cals[sid] = cf.load(str(path))
         elif simulated_seed is not None:
-            from hmi.sessions import calibrate_simulated_wisp
+            from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
 
             cals[sid] = calibrate_simulated_wisp(simulated_seed, sid)
             if path is not None:  # kept, as a clinic would keep it; never replaces a file
-                from hmi.io.atomic_file import atomic_write
+                from hmi.files import atomic_write
 
                 path.parent.mkdir(parents=True, exist_ok=True)
                 atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
@@ -123,7 +120,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
         fusion = FusionStage(FusionSettings(use_magnetometer=bool(mag)))
         angles = AngleStage({sid: SegmentAlignment.identity(BodySite.named(site))
                              for sid, site in sites.items()})
-        model_path = BUNDLED_MODEL if profile["model"]["path"] == "default" else \
+        model_path = bundled.model_path() if profile["model"]["path"] == "default" else \
             Path(user_paths(user).folder / profile["model"]["path"])
         recognizer = StreamRecognizer(GestureModel(str(model_path)), RECOGNISER_CHANNELS,
                                       f"sensor {model_sensor}", keep_history=False) \
@@ -195,154 +192,123 @@ def status_line(built: Built, events: EventStream) -> str:
     return " | ".join(parts)
 
 
+class LiveSession:
+    """One run of the live pipeline on a profile: what is built from it (:class:`Built`,
+    rebuilt on a reload), the global hotkeys, and the reload bookkeeping. ``run`` streams
+    the source through it until the source ends (or ``seconds``, Ctrl-C, SIGTERM, the
+    emergency stop) and releases everything held on every way out."""
+
+    def __init__(self, *, profile_path: str, backend, user: str, console: Console,
+                 events: EventStream, simulated_seed: int | None = None, hotkeys: bool = True):
+        self.profile_path = profile_path
+        self.backend = backend
+        self.user = user
+        self.console = console
+        self.events = events
+        self.simulated_seed = simulated_seed
+        self.profile = schema.load(profile_path)
+        self.built = build(self.profile, user=user, backend=backend, events=events,
+                           simulated_seed=simulated_seed)
+        for note in self.built.notes:
+            console.print(note, markup=False, highlight=False)
+        self._want_hotkeys = hotkeys
+        self._hotkeys = None
+        self._mtime = os.path.getmtime(profile_path)
+        self._checked_s = float("-inf")
+        self.stop = None
+
+    def run(self, source: Source, *, seconds: float | None = None, view: bool = True,
+            stop=None, sinks=()) -> EventStream:
+        """Stream ``source`` through the pipeline; ``sinks`` also get every batch (the
+        demo's --record log)."""
+        import threading
+
+        self.stop = stop or threading.Event()
+        if self._want_hotkeys:
+            from hmi.feedback.hotkeys import start_hotkeys
+
+            safety = self.profile["safety"]
+            self._hotkeys, line = start_hotkeys({"pause": safety["pause_hotkey"],
+                                                 "stop": safety["emergency_hotkey"]})
+            self.console.print(line, markup=False, highlight=False)
+        # what is built (model, calibrations, filters) stays: out of the collector's way, so
+        # that a full collection does not stall an action (bench_live_latency: 20-40 ms spikes)
+        gc.collect()
+        gc.freeze()
+        reason = "exit"
+        try:
+            stream(source, console=self.console, title="wisp-hmi", seconds=seconds,
+                   sinks=[self.step, *sinks], stop=self.stop, view=view, poll_s=_POLL_S,
+                   render=lambda now: status_line(self.built, self.events))
+        except BaseException as exc:
+            reason = f"crash: {type(exc).__name__}: {exc}"
+            raise
+        finally:
+            try:
+                self.built.output.close(reason, self.built.pipeline.engine.now_s)
+            finally:
+                gc.unfreeze()
+                if self._hotkeys:
+                    self._hotkeys.stop()
+        return self.events
+
+    def step(self, batch, _now_s: float) -> None:
+        """One batch through the pipeline, then the hotkeys' commands and the reload check
+        (on stream time, so that a replay reloads where the live run did)."""
+        pipeline = self.built.pipeline
+        pipeline.process(batch)
+        pipeline.tick()
+        engine = pipeline.engine
+        for command in self._hotkeys.take() if self._hotkeys else ():
+            if command == "pause":
+                engine.toggle_pause(engine.now_s, f"hotkey {self.profile['safety']['pause_hotkey']}")
+            else:
+                engine.emergency_stop(engine.now_s, "emergency stop (hotkey)")
+                self.stop.set()
+        t = engine.now_s
+        if t - self._checked_s >= _RELOAD_EVERY_S:
+            self._checked_s = t
+            self.maybe_reload()
+
+    def maybe_reload(self) -> None:
+        """A changed profile is read again; an invalid one is refused and the running profile
+        stays in force. A valid one releases everything first."""
+        try:
+            mtime = os.path.getmtime(self.profile_path)
+        except OSError:
+            return
+        if mtime == self._mtime:
+            return
+        self._mtime = mtime
+        old = self.built
+        t = old.pipeline.engine.now_s
+        try:
+            profile = schema.load(self.profile_path)
+            p = old.pipeline
+            keep = old.same_stages(profile)
+            new = build(profile, user=self.user, backend=self.backend, events=self.events,
+                        simulated_seed=self.simulated_seed,
+                        stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
+        except HmiError as exc:
+            self.events({"kind": "rejected", "t_s": t, "what": "profile reload",
+                         "why": f"{exc}; the running profile stays in force"})
+            return
+        old.pipeline.engine.release_all("profile reload", t)
+        if keep:  # same sensors: the neutral pose and the mode carry over (new ones need both)
+            new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
+            if not new.pipeline.engine.waiting_for_neutral:
+                new.pipeline.engine.mode = old.pipeline.engine.mode
+        self.built, self.profile = new, profile
+        self.events({"kind": "status", "t_s": t, "what": "profile reloaded",
+                     "why": self.profile_path})
+
+
 def run_live(*, profile_path: str, source: Source, backend, user: str, console: Console,
              events: EventStream, seconds: float | None = None,
              simulated_seed: int | None = None, hotkeys: bool = True, view: bool = True,
              stop=None, sinks=()) -> EventStream:
-    """Run until the source ends (or seconds, Ctrl-C, SIGTERM, emergency stop). ``sinks``
-    also get every batch (the demo's --record log)."""
-    import threading
-
-    profile = schema.load(profile_path)
-    built = build(profile, user=user, backend=backend, events=events,
-                  simulated_seed=simulated_seed)
-    for note in built.notes:
-        console.print(note, markup=False, highlight=False)
-    stop = stop or threading.Event()
-    keys = None
-    if hotkeys:
-        from hmi.feedback.hotkeys import start_hotkeys
-
-        keys, line = start_hotkeys({"pause": profile["safety"]["pause_hotkey"],
-                                    "stop": profile["safety"]["emergency_hotkey"]})
-        console.print(line, markup=False, highlight=False)
-    state = {"built": built, "mtime": os.path.getmtime(profile_path), "checked": float("-inf")}
-
-    def step(batch, now):
-        b = state["built"]
-        b.pipeline.process(batch)
-        b.pipeline.tick()
-        for command in keys.take() if keys else ():
-            engine = b.pipeline.engine
-            if command == "pause":
-                engine.toggle_pause(engine.now_s, f"hotkey {profile['safety']['pause_hotkey']}")
-            else:
-                engine.emergency_stop(engine.now_s, "emergency stop (hotkey)")
-                stop.set()
-        t = b.pipeline.engine.now_s  # stream time: a replay reloads where the live run did
-        if t - state["checked"] >= _RELOAD_EVERY_S:
-            state["checked"] = t
-            _maybe_reload(state, profile_path, user, backend, events, simulated_seed, console)
-
-    # what is built (model, calibrations, filters) stays: out of the collector's way, so
-    # that a full collection does not stall an action (bench_live_latency: 20-40 ms spikes)
-    gc.collect()
-    gc.freeze()
-    reason = "exit"
-    try:
-        stream(source, console=console, title="wisp-hmi", seconds=seconds, sinks=[step, *sinks],
-               stop=stop, view=view, poll_s=_POLL_S,
-               render=lambda now: status_line(state["built"], events))
-    except BaseException as exc:
-        reason = f"crash: {type(exc).__name__}: {exc}"
-        raise
-    finally:
-        b = state["built"]
-        try:
-            b.output.close(reason, b.pipeline.engine.now_s)
-        finally:
-            gc.unfreeze()
-            if keys:
-                keys.stop()
-    return events
-
-
-def _maybe_reload(state, path, user, backend, events, simulated_seed, console) -> None:
-    """A changed profile is read again; an invalid one is refused and the running profile
-    stays in force. A valid one releases everything first."""
-    try:
-        mtime = os.path.getmtime(path)
-    except OSError:
-        return
-    if mtime == state["mtime"]:
-        return
-    state["mtime"] = mtime
-    old = state["built"]
-    t = old.pipeline.engine.now_s
-    try:
-        profile = schema.load(path)
-        p = old.pipeline
-        keep = old.same_stages(profile)
-        new = build(profile, user=user, backend=backend, events=events,
-                    simulated_seed=simulated_seed,
-                    stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
-    except HmiError as exc:
-        events({"kind": "rejected", "t_s": t, "what": "profile reload",
-                "why": f"{exc}; the running profile stays in force"})
-        return
-    old.pipeline.engine.release_all("profile reload", t)
-    if keep:  # same sensors: the neutral pose and the mode carry over (new ones need both)
-        new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
-        if not new.pipeline.engine.waiting_for_neutral:
-            new.pipeline.engine.mode = old.pipeline.engine.mode
-    state["built"] = new
-    events({"kind": "status", "t_s": t, "what": "profile reloaded", "why": path})
-
-
-def demo_system(seed: int, n_wisps: int, repeats: int = 20, packet_loss: float = 0.0,
-                byte_error_rate: float = 0.0):
-    """WISP 1 on the demo user's head (the script again and again); the others worn by
-    people going about their day, for the load."""
-    from hmi.simulator.head_user import demo_session
-    from hmi.simulator.system import SimulationSettings, WispSystem
-
-    motion, _ = demo_session(seed, repeats=repeats)
-    return WispSystem(SimulationSettings(n_wisps=n_wisps, seed=seed, packet_loss=packet_loss,
-                                         byte_error_rate=byte_error_rate), motions={1: motion})
-
-
-def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name: str,
-                  record_path: str | None, actions_path: str | None, console: Console,
-                  profile: str = DEFAULT_PROFILE, user: str = "demo", packet_loss: float = 0.0,
-                  byte_error_rate: float = 0.0) -> EventStream:
-    """The live pipeline on the embedded default: a simulated user on a simulated base
-    station (pseudo-terminal, the real reader), the bundled model, the default profile."""
-    from hmi.app import simulated_base_station
-    from hmi.output.choose import open_output
-    from hmi.output.dry_run import DryRunOutput
-
-    events = EventStream([lambda e: console.print(describe(e), markup=False, highlight=False)
-                          if e["kind"] != "status" else None])
-    actions = open(actions_path, "w", encoding="utf-8") if actions_path else None
-    try:  # dry-run: on the console without the moves; to --actions with them
-        backend = DryRunOutput(actions or _Echo(console), moves=actions is not None) \
-            if output_name == "dry-run" else open_output(output_name)
-        system = demo_system(seed, n_wisps, packet_loss=packet_loss,
-                             byte_error_rate=byte_error_rate)
-        with simulated_base_station(system, record_path, console) as (
-                port, source, sinks):
-            console.print(f"simulated base station with {n_wisps} WISPs on {port.device}; "
-                          f"WISP 1 is on the demo user's head; output {backend.name}; Ctrl-C "
-                          "stops", markup=False, highlight=False)
-            return run_live(profile_path=resolve_profile(profile, user), source=source,
-                            backend=backend, user=user, console=console, events=events,
-                            seconds=seconds, simulated_seed=seed, sinks=sinks,
-                            hotkeys=output_name != "dry-run")
-    finally:
-        if actions:
-            actions.close()
-
-
-class _Echo:
-    """The dry-run backend's lines, printed dimmed on the console."""
-
-    def __init__(self, console: Console):
-        self._console = console
-
-    def write(self, text: str) -> None:
-        if text.strip():
-            self._console.print(f"  output {text.strip()}", style="dim", markup=False,
-                                highlight=False)
-
-    def flush(self) -> None:
-        pass
+    """A :class:`LiveSession` on ``profile_path``, run on ``source``."""
+    session = LiveSession(profile_path=profile_path, backend=backend, user=user,
+                          console=console, events=events, simulated_seed=simulated_seed,
+                          hotkeys=hotkeys)
+    return session.run(source, seconds=seconds, view=view, stop=stop, sinks=sinks)

@@ -1,4 +1,7 @@
-"""Source: the simulator in-process (no pseudo-terminal), in real time or as fast as possible."""
+"""Source: the simulator in-process (no pseudo-terminal), in real time or as fast as possible.
+
+The composition root registers it for ``sim:`` URLs (``hmi.app.sources``); ``hmi.io`` never
+imports the simulator."""
 
 from __future__ import annotations
 

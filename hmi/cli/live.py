@@ -3,23 +3,15 @@ default: simulated user, bundled model, default profile)."""
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 from rich.console import Console
 
+from hmi.cli.args import add_sim_options, positive_seconds, screen_size
 from hmi.output.choose import NAMES
 
 
-def _screen(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError("give WIDTHxHEIGHT in pixels, e.g. 1920x1080") from None
-    return w, h
-
-
-def add_parsers(sub, sim_options) -> None:
+def add_parsers(sub) -> None:
     p = sub.add_parser("run", help="the live pipeline: sensors -> gestures and pointer -> "
                        "keyboard and mouse", description="Reads the source, calibrates, fuses, "
                        "recognises and acts as the profile says (docs/actions.md). Starts "
@@ -34,10 +26,10 @@ def add_parsers(sub, sim_options) -> None:
                    help="uinput, x11, pynput or dry-run (default: $WISP_HMI_OUTPUT, else "
                    "automatic)")
     p.add_argument("--user", default="default", help="whose calibrations, ROM and model")
-    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
     p.add_argument("--events", metavar="FILE", default=None,
                    help="also write the event stream as JSON lines (or [feedback] events_file)")
-    p.add_argument("--screen", type=_screen, default=(1920, 1080), metavar="WxH",
+    p.add_argument("--screen", type=screen_size, default=(1920, 1080), metavar="WxH",
                    help="screen size for dry-run and uinput (default 1920x1080)")
     p.add_argument("--fast", action="store_true", help="replay as fast as possible")
     p.add_argument("--no-hotkeys", action="store_true", help="do not listen for global hotkeys")
@@ -49,41 +41,48 @@ def add_parsers(sub, sim_options) -> None:
                        "into pointer motion and nods, tilts, circles and shakes into clicks, "
                        "Enter (confirmed by a nod) and pause. Prints what it recognises and "
                        "what it does; the output is dry-run unless --output says otherwise.")
-    sim_options(p, default_wisps=3)
-    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    add_sim_options(p, default_wisps=3)
+    p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
     p.add_argument("--output", choices=NAMES, default=None,
                    help="default: x11 where a display is set (the pointer really moves), else "
                    "dry-run, which prints the actions")
     p.add_argument("--record", metavar="LOG", default=None, help="also record the sensor stream")
     p.add_argument("--actions", metavar="FILE", default=None,
                    help="write the dry-run output (every op, moves included) to FILE")
+    p.add_argument("--force", action="store_true", help="replace the --actions FILE if it exists")
     p.add_argument("--profile", default="head-mouse", metavar="PROFILE",
                    help="another profile for the demo user (default head-mouse)")
 
 
-def dispatch(args, console: Console) -> int:
-    from hmi import live
+def demo(args, console: Console) -> int:
+    import os
 
-    if args.job == "demo":
-        import os
+    from hmi.app.demo import run_demo_live
+    from hmi.files import check_output
 
-        output = args.output or ("x11" if os.environ.get("DISPLAY") else "dry-run")
-        if output != "dry-run":
-            console.print(f"the demo acts on this desktop ({output}): the pointer moves and "
-                          "clicks; Ctrl-C stops, --output dry-run only prints", markup=False)
-        events = live.run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
-                                    output_name=output, record_path=args.record,
-                                    actions_path=args.actions, console=console,
-                                    profile=args.profile, packet_loss=args.loss,
-                                    byte_error_rate=args.corrupt)
-        console.print(_summary(events), markup=False, highlight=False)
-        return 0
+    if args.actions:
+        check_output(args.actions, force=args.force)
+    output = args.output or ("x11" if os.environ.get("DISPLAY") else "dry-run")
+    if output != "dry-run":
+        console.print(f"the demo acts on this desktop ({output}): the pointer moves and "
+                      "clicks; Ctrl-C stops, --output dry-run only prints", markup=False)
+    events = run_demo_live(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
+                           output_name=output, record_path=args.record,
+                           actions_path=args.actions, console=console,
+                           profile=args.profile, packet_loss=args.loss,
+                           byte_error_rate=args.corrupt)
+    console.print(_summary(events), markup=False, highlight=False)
+    return 0
+
+
+def run(args, console: Console) -> int:
+    from hmi.app.live_session import resolve_profile, run_live
+    from hmi.app.sources import open_source
     from hmi.feedback.events import EventStream, describe, json_lines_sink
-    from hmi.io.sources import source_for_url
     from hmi.output.choose import choose_name, open_output
     from hmi.profiles import schema
 
-    path = live.resolve_profile(args.profile, args.user)
+    path = resolve_profile(args.profile, args.user)
     profile = schema.load(path)
     name = choose_name(args.output)
     status = Console(stderr=True, soft_wrap=True) if name == "dry-run" else console
@@ -99,10 +98,10 @@ def dispatch(args, console: Console) -> int:
 
         events.add_sink(bell_sink(sys.stderr))
     try:
-        source = source_for_url(args.source, realtime=not args.fast)
-        live.run_live(profile_path=path, source=source, backend=backend, user=args.user,
-                      console=status, events=events, seconds=args.seconds,
-                      hotkeys=not args.no_hotkeys)
+        source = open_source(args.source, realtime=not args.fast)
+        run_live(profile_path=path, source=source, backend=backend, user=args.user,
+                 console=status, events=events, seconds=args.seconds,
+                 hotkeys=not args.no_hotkeys)
     finally:
         for f in files:
             f.close()
@@ -121,3 +120,5 @@ def _summary(events) -> str:
         text += f"; action latency p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms"
     return text
 
+
+JOBS = {"run": run, "demo": demo}

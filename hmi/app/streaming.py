@@ -1,0 +1,168 @@
+"""The stream loop every job that reads a source runs (open, poll, sinks, live view, close on
+any way out), and the recording jobs built on it: record, replay, export."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from rich.console import Console
+from rich.live import Live
+
+from hmi.app.data_home import user_paths
+from hmi.app.sources import open_source
+from hmi.errors import HmiError, SourceError
+from hmi.feedback.stream_view import StreamMonitor
+from hmi.io.csv_export import write_samples_csv
+from hmi.io.recording import LogWriter, is_log, read_log
+from hmi.io.sources import Source
+from hmi.io.sources.scheme_replay import decode_capture
+
+_POLL_S = 0.1
+_VIEW_EVERY_S = 0.25
+_PLAIN_EVERY_S = 1.0
+
+
+@dataclass
+class StreamResult:
+    monitor: StreamMonitor
+    source: Source
+    elapsed_s: float
+
+
+@contextmanager
+def stop_on_sigterm(stop: threading.Event):
+    """SIGTERM ends the loop like Ctrl-C does, so that logs are closed properly."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def stream(source: Source, *, console: Console, title: str, seconds: float | None = None,
+           sinks: list[Callable] = (), clock: Callable[[], float] = time.monotonic,
+           stop: threading.Event | None = None, view: bool = True,
+           render: Callable | None = None, poll_s: float = _POLL_S) -> StreamResult:
+    """Open source, poll it until done, show the live view; sinks get (batch, now_s).
+    ``render(now_s)``, when given, draws the view instead of the per-sensor table."""
+    stop = stop or threading.Event()
+    monitor = StreamMonitor()
+    source.open()
+    t0 = clock()
+    live = Live(console=console, refresh_per_second=4, transient=False) \
+        if view and console.is_terminal else None
+    last_view = float("-inf")
+    try:
+        with stop_on_sigterm(stop):
+            if live:
+                live.start()
+            while not stop.is_set() and not source.finished:
+                if seconds is not None and clock() - t0 >= seconds:
+                    break
+                batch = source.poll(poll_s)
+                now = clock()
+                monitor.update(batch, now)
+                for sink in sinks:
+                    sink(batch, now)
+                for link in batch.links:
+                    if not live and view:
+                        console.print(f"link {link.kind}: {link.detail}")
+                if live and now - last_view >= _VIEW_EVERY_S:
+                    live.update(render(now) if render else monitor.table(source.counters, now, title))
+                    last_view = now
+                elif view and not live and now - last_view >= _PLAIN_EVERY_S:
+                    text = render(now) if render else monitor.summary(source.counters, now)
+                    console.print(f"{now - t0:6.1f} s  {text}" if isinstance(text, str) else text)
+                    last_view = now
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if live:
+            live.update(render(clock()) if render else monitor.table(source.counters, clock(), title))
+            live.stop()
+        source.close()
+    return StreamResult(monitor, source, clock() - t0)
+
+
+def log_sink(writer: LogWriter, source: Source):
+    return lambda batch, now: writer.write(batch, now, source.counters)
+
+
+def default_recording_path(user: str) -> str:
+    folder = user_paths(user).ensure("recordings")
+    return str(folder / time.strftime("%Y%m%d-%H%M%S.wlog"))
+
+
+def run_record(*, url: str, out: str | None, user: str, seconds: float | None, force: bool,
+               console: Console) -> StreamResult:
+    """Read a source and log everything it gives."""
+    path = out or default_recording_path(user)
+    source = open_source(url)
+    writer = LogWriter(path, source=url, overwrite=force)
+    try:
+        console.print(f"recording {url} to {path}; Ctrl-C stops")
+        result = stream(source, console=console, title=f"recording {url}", seconds=seconds,
+                        sinks=[log_sink(writer, source)])
+    finally:
+        writer.close(source.counters, time.monotonic())
+    console.print(f"recorded {result.elapsed_s:.1f} s to {path}: "
+                  f"{result.monitor.summary(source.counters, time.monotonic())}")
+    return result
+
+
+def run_replay(*, path: str, fast: bool, console: Console, view: bool = True) -> StreamResult:
+    source = open_source(f"replay:{path}", realtime=not fast)
+    result = stream(source, console=console, title=f"replay of {path}", view=view)
+    damaged = getattr(source, "damaged_bytes", 0)
+    if damaged:
+        console.print(f"{damaged} bytes of {path} could not be read (the recording was "
+                      "interrupted or damaged); everything else was replayed")
+    return result
+
+
+def load_samples(path: str):
+    """All samples of a log or a byte capture."""
+    if not os.path.isfile(path):
+        raise SourceError(f"no file at {path}: give a log from `hmi record` or a capture "
+                          "from `hmi simulate --out`")
+    if is_log(path):
+        log = read_log(path)
+        return log.blocks, log.damaged_bytes
+    blocks, counters = decode_capture(path)
+    if not counters.sensors:
+        raise SourceError(f"{path} holds no WISP packets: it is neither a wisp-hmi log nor a "
+                          "byte capture of the base station")
+    return blocks, 0
+
+
+def run_export(*, path: str, csv_path: str, console: Console,
+               cal_paths: list[str] = ()) -> int:
+    blocks, damaged = load_samples(path)
+    columns, extra = (), None
+    if cal_paths:
+        from hmi.calibration import calibration_file as cf
+        from hmi.calibration.apply import calibrated_columns
+
+        cals = {}
+        for cal_path in cal_paths:
+            cal = cf.load(cal_path)
+            if cal.sensor_id is None:
+                raise HmiError(f"{cal_path} does not say which sensor it is for: calibrate "
+                               "with --sensor ID, or export that sensor alone")
+            cals[int(cal.sensor_id)] = cal
+        columns, extra, notes = calibrated_columns(blocks, cals)
+        for note in notes:
+            console.print(note, markup=False, highlight=False)
+    rows = write_samples_csv(csv_path, blocks, extra_columns=columns, extra=extra)
+    note = f" ({damaged} unreadable bytes skipped)" if damaged else ""
+    console.print(f"wrote {rows} rows to {csv_path}{note}")
+    return rows

@@ -1,0 +1,55 @@
+"""Argument types and option groups shared by the command families. Every number is checked
+here, before any work, with a message that says what to give."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from hmi.io.protocol import MAX_WISPS
+
+
+def fraction(text: str) -> float:
+    value = float(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError("give a fraction from 0 up to (not including) 1, e.g. 0.02")
+    return value
+
+
+def positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a number of seconds, e.g. 20") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError("give a positive, finite number of seconds, e.g. 20")
+    return value
+
+
+def wisp_count(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= MAX_WISPS:
+        raise argparse.ArgumentTypeError(f"give 1 to {MAX_WISPS} (3 radio channels x 5 slots)")
+    return value
+
+
+def screen_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError("give WIDTHxHEIGHT in pixels, e.g. 1920x1080") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError("give a positive WIDTHxHEIGHT in pixels, e.g. 1920x1080")
+    return w, h
+
+
+def add_sim_options(p: argparse.ArgumentParser, default_wisps: int) -> None:
+    """--wisps, --seed, --loss, --corrupt: the simulated base station's settings."""
+    p.add_argument("--wisps", type=wisp_count, default=default_wisps, metavar="N",
+                   help=f"how many simulated WISPs (1-{MAX_WISPS}; default {default_wisps})")
+    p.add_argument("--seed", type=int, default=1,
+                   help="seed of every random draw; the same seed gives the same bytes (default 1)")
+    p.add_argument("--loss", type=fraction, default=0.0, metavar="P",
+                   help="fraction of radio packets lost, e.g. 0.02 (default 0)")
+    p.add_argument("--corrupt", type=fraction, default=0.0, metavar="P",
+                   help="fraction of USB bytes corrupted, e.g. 0.01 (default 0)")

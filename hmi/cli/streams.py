@@ -1,0 +1,136 @@
+"""The stream jobs: ``monitor``, ``simulate``, ``record``, ``replay``, ``export``, ``ports``
+and ``paths``."""
+
+from __future__ import annotations
+
+from hmi.cli.args import add_sim_options, positive_seconds
+from hmi.files import check_output
+from hmi.io.protocol import MAX_WISPS
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("monitor", help="watch simulated WISPs stream through the real reader",
+                       description="Starts a simulated base station with WISPs on a "
+                       "pseudo-terminal, reads it with the same reader a real port uses, and "
+                       "shows every sensor's packet rate, counts and losses live.")
+    add_sim_options(p, default_wisps=MAX_WISPS)
+    p.add_argument("--seconds", type=positive_seconds, default=None,
+                   help="stop after this long (default: run until Ctrl-C)")
+    p.add_argument("--record", metavar="LOG", default=None,
+                   help="also record everything received to this log file")
+
+    p = sub.add_parser("simulate", help="a simulated base station: a port to open, or a capture file",
+                       description="Without --out: creates a pseudo-terminal that behaves like "
+                       "the base station's USB port, prints its path and streams in real time "
+                       "once a reader opens it. With --out: writes a byte capture of --seconds "
+                       "(as fast as possible) and the ground truth beside it "
+                       "(FILE.truth.csv, FILE.truth.json).")
+    add_sim_options(p, default_wisps=MAX_WISPS)
+    p.add_argument("--seconds", type=positive_seconds, default=None,
+                   help="how long (default: until Ctrl-C; 60 with --out)")
+    p.add_argument("--out", metavar="FILE", default=None, help="write a byte capture instead")
+    p.add_argument("--force", action="store_true", help="with --out: replace existing files")
+    p.add_argument("--link", metavar="PATH", default=None,
+                   help="also make PATH a symlink to the port (stays the same across restarts)")
+
+    p = sub.add_parser("record", help="record everything a base station sends to a log",
+                       description="Reads the base station and writes every sample, gap and "
+                       "counter to a log (docs/recording-log.md). A crash loses at most the "
+                       "last half second. Ctrl-C stops and closes the log.")
+    p.add_argument("--source", "--port", dest="source", required=True, metavar="URL",
+                   help="the base station: /dev/ttyUSB0, COM3, a pyserial URL, "
+                   "replay:FILE or sim:")
+    p.add_argument("--out", metavar="LOG", default=None,
+                   help="log file (default: a new file in the user's recordings folder)")
+    p.add_argument("--user", default="default", help="whose recordings folder (default 'default')")
+    p.add_argument("--seconds", type=positive_seconds, default=None, help="stop after this long")
+    p.add_argument("--force", action="store_true", help="replace LOG if it exists")
+
+    p = sub.add_parser("replay", help="play a log or a byte capture back through the pipeline",
+                       description="Plays a recording back through the same decoding and view "
+                       "as a live port, in real time or (--fast) as fast as possible.")
+    p.add_argument("file", metavar="FILE", help="a log from `hmi record` or a byte capture")
+    p.add_argument("--fast", action="store_true", help="as fast as possible, not in real time")
+
+    p = sub.add_parser("export", help="a log or byte capture as CSV for spreadsheets",
+                       description="Writes one row per sample: t_s (seconds, sensor clock), "
+                       "sensor, then the raw counts acc_x..mag_z.")
+    p.add_argument("file", metavar="IN", help="a log or a byte capture")
+    p.add_argument("--csv", required=True, metavar="OUT", help="CSV file to write")
+    p.add_argument("--cal", action="append", default=[], metavar="CAL.json",
+                   help="add calibrated columns (acc_*_mps2, gyro_*_dps, mag_*_norm) for the "
+                   "sensor this file calibrates; repeat for more sensors")
+    p.add_argument("--force", action="store_true", help="replace OUT if it exists")
+
+    sub.add_parser("ports", help="list the serial ports of this computer",
+                   description="Lists serial ports, to find the base station's.")
+
+    p = sub.add_parser("paths", help="where each user's data is kept",
+                       description="Prints the data folders of a user (set WISP_HMI_HOME to "
+                       "move them all).")
+    p.add_argument("--user", default="default")
+
+
+def monitor(args, console) -> None:
+    from hmi.app.simulated import run_monitor
+
+    run_monitor(seconds=args.seconds, n_wisps=args.wisps, seed=args.seed,
+                packet_loss=args.loss, byte_error_rate=args.corrupt,
+                record_path=args.record, console=console)
+
+
+def simulate(args, console) -> None:
+    from hmi.app.simulated import run_simulate_capture, run_simulate_port
+    from hmi.simulator.system import SimulationSettings
+
+    settings = SimulationSettings(n_wisps=args.wisps, seed=args.seed,
+                                  packet_loss=args.loss, byte_error_rate=args.corrupt)
+    if args.out:
+        for path in (args.out, args.out + ".truth.csv", args.out + ".truth.json"):
+            check_output(path, force=args.force)
+        run_simulate_capture(out=args.out, seconds=args.seconds or 60.0, settings=settings,
+                             console=console)
+    else:
+        run_simulate_port(settings=settings, seconds=args.seconds, link=args.link,
+                          console=console)
+
+
+def record(args, console) -> None:
+    from hmi.app.streaming import run_record
+
+    run_record(url=args.source, out=args.out, user=args.user, seconds=args.seconds,
+               force=args.force, console=console)
+
+
+def replay(args, console) -> None:
+    from hmi.app.streaming import run_replay
+
+    run_replay(path=args.file, fast=args.fast, console=console)
+
+
+def export(args, console) -> None:
+    from hmi.app.streaming import run_export
+
+    check_output(args.csv, force=args.force, inputs=[args.file, *args.cal])
+    run_export(path=args.file, csv_path=args.csv, console=console, cal_paths=args.cal)
+
+
+def ports(_args, _console) -> list[str]:
+    from serial.tools import list_ports
+
+    found = list(list_ports.comports())
+    if not found:
+        return ["no serial ports found: plug in the base station (or run `hmi simulate` for "
+                "a simulated one)"]
+    return [f"{port.device}\t{port.description}" for port in found]
+
+
+def paths(args, _console) -> list[str]:
+    from hmi.app.data_home import KINDS, user_paths
+
+    where = user_paths(args.user)
+    return [f"data home: {where.root}", *(f"{kind}: {where.folder / kind}" for kind in KINDS)]
+
+
+JOBS = {"monitor": monitor, "simulate": simulate, "record": record, "replay": replay,
+        "export": export, "ports": ports, "paths": paths}
