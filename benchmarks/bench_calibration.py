@@ -67,7 +67,7 @@ def one_wisp(seed: int, sid: int) -> dict:
     out["poses"] = len(poses.intervals)
     acc_fits = {}
     for name, cls in (("paper", EightParameterCalibrator), ("ours", NineParameterCalibrator)):
-        fit, dt = timed(lambda: cls().fit(poses.mean_counts))
+        fit, dt = timed(lambda cls=cls: cls().fit(poses.mean_counts))
         acc_fits[name] = fit
         per_sample = np.concatenate([np.abs(np.linalg.norm(fit.transform(fixture.counts[a:b, :3]), axis=1) - 9.81)
                                      for a, b in poses.intervals])

@@ -7,7 +7,8 @@ process (as real hardware would: nothing of it shares the measured process), rea
 real serial reader. The profile uses all 15 (each calibrated, fused and turned into
 angles); WISP 1 is the demo user's head, whose gestures the bundled model recognises and
 whose motion moves the pointer; every gesture of its script is bound (circle and shake to
-keys, without confirmation or pause, for more actions to measure). The output is the dry-run backend (what a real backend
+keys, without confirmation or pause, for more actions to measure). The output is the dry-run
+backend (what a real backend
 adds is one system call). Latency: host time from the arrival of the last sample of the
 block that caused an action (the reader's read) to the action leaving the backend.
 Reported apart: the recogniser's inherent delay (event time minus the end of the gesture,

@@ -115,8 +115,8 @@ def main() -> None:
             activity = activity_run(model, u, args.activity_minutes)
             pooled_runs.append((model, runs))
             pooled_activity.append((model, activity))
-            s = score(runs, lambda: PostProcessor.for_model(model))
-            a = score([activity], lambda: PostProcessor.for_model(model))
+            s = score(runs, lambda model=model: PostProcessor.for_model(model))
+            a = score([activity], lambda model=model: PostProcessor.for_model(model))
             print(f"{u:4d} {user.amplitude:5.2f} {user.speed:5.2f} {train_s:7.0f} {s['gestures']:8d} "
                   f"{s['f1']:6.3f} {s['precision']:6.3f} {s['recall']:6.3f} "
                   f"{s['latency_p50_s']:+7.2f}s {a['ft_per_h']:13.1f} {s['ft_per_h']:12.1f}")
@@ -126,7 +126,7 @@ def main() -> None:
         for th, cons in itertools.product((0.6, 0.7, 0.8, 0.9), ((2, 3), (3, 4), (4, 5))):
             f1s, act, between, lats = [], 0, 0.0, []
             for (model, runs), (_, activity) in zip(pooled_runs, pooled_activity):
-                def make(model=model):
+                def make(model=model, th=th, cons=cons):
                     return PostProcessor(model.labels, {lab: th for lab in model.labels},
                                          consensus=cons)
                 s = score(runs, make)

@@ -1,3 +1,5 @@
+"""``python -m hmi``: the ``hmi`` command."""
+
 from hmi.cli import main
 
 raise SystemExit(main())

@@ -47,13 +47,15 @@ class SentLog:
 
 
 @contextmanager
-def streaming(system, tmp_path, name="base-station", seconds=None, frames_per_step=4):
+def streaming(system, tmp_path, name="base-station", seconds=None, frames_per_step=4, speed=1.0):
     """A simulated base station on a pseudo-terminal (with a stable symlink), streaming in
-    a thread once a reader opens it. Yields (port, streamer, sent_log, done_event)."""
+    a thread once a reader opens it, ``speed`` times faster than real time (``seconds`` are
+    the base station's). Yields (port, streamer, sent_log, done_event)."""
     port = PseudoTerminalPort(str(tmp_path / name))
     port.open()
     sent = SentLog()
-    streamer = RealTimeStreamer(system, port, on_step=sent, frames_per_step=frames_per_step)
+    streamer = RealTimeStreamer(system, port, on_step=sent, frames_per_step=frames_per_step,
+                                clock=lambda: speed * time.monotonic())
     stop = threading.Event()
     done = threading.Event()
 

@@ -125,9 +125,14 @@ def test_bad_option_values_are_refused(capsys):
     with pytest.raises(SystemExit):
         main(["simulate", "--wisps", "16"])
     assert "1 to 15" in capsys.readouterr().err
+
+def test_unknown_source_option_is_refused_before_anything_is_written(tmp_path, capsys):
+    log = tmp_path / "x.wlog"
     code, _, err = run(capsys, "record", "--source", "sim:?wisp=3", "--seconds", "1", "--out",
-                       "/dev/null")
+                       str(log))
     assert code == 2
+    assert "unknown option 'wisp'" in err and "known: wisps" in err
+    assert not log.exists()
 
 
 def test_paths_honour_wisp_hmi_home(tmp_path, capsys, monkeypatch):

@@ -19,6 +19,7 @@ from hmi import bundled
 from hmi.app import live_session
 from hmi.feedback.events import EventStream
 from hmi.output.dry_run import DryRunOutput
+from hmi.profiles import schema
 from hmi.simulator.head_user import demo_system
 from hmi.simulator.source import SimulatedSource
 
@@ -56,19 +57,64 @@ def test_replay_of_a_recorded_session_gives_the_same_actions_as_the_pty_run(tmp_
     assert "2 actions" in run.stderr
 
 
-class TimedBackend(DryRunOutput):
-    """The dry-run backend, noting the host time of each op."""
+class HostClock:
+    """The host clock of the dropout watchdog, moved by the test."""
 
     def __init__(self):
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class ClockedBackend(DryRunOutput):
+    """The dry-run backend, noting the (test's) host time of each button op."""
+
+    def __init__(self, clock):
         super().__init__(io.StringIO())
+        self.clock = clock
         self.times: list[tuple[float, str, bool]] = []
 
     def button(self, button, down, t_s):
         super().button(button, down, t_s)
-        self.times.append((time.monotonic(), button, down))
+        self.times.append((self.clock(), button, down))
 
 
 def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, monkeypatch):
+    """The watchdog on host time, driven by the test's clock: batches arrive every 0.1 s
+    until the drag is held, then nothing more; the button comes up within 250 ms of the last
+    data (the profile's 200 ms), and not before 200 ms."""
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    profile = tmp_path / "drag.toml"
+    profile.write_text(DRAG)
+    clock = HostClock()
+    backend = ClockedBackend(clock)
+    events = EventStream()
+    built = live_session.build(schema.load(str(profile)), user="d", backend=backend,
+                               events=events, simulated_seed=1, clock=clock)
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=20.0, realtime=False)
+    source.open()
+    pipeline = built.pipeline
+    while not (backend.times and backend.times[-1][2]):
+        assert not source.finished, "the drag never started"
+        pipeline.process(source.poll(0.0))
+        pipeline.tick()
+        clock.t += 0.1  # 4 frames (0.1 s of data) per batch
+    last_data = clock.t - 0.1
+    while len(backend.times) < 2:
+        assert clock.t - last_data < 1.0, "the button was never released"
+        clock.t += 0.01
+        pipeline.tick()
+    (_, b, down), (t_up, b2, up) = backend.times[:2]
+    assert (b, down, b2, up) == ("left", True, "left", False)
+    assert 0.2 <= t_up - last_data <= 0.25, t_up - last_data
+    assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
+    assert not built.output.held
+
+
+def test_an_unplugged_base_station_releases_the_drag(tmp_path, monkeypatch):
+    """End to end through a pseudo-terminal and the real reader: the base station vanishes
+    while the drag is held; the dropout watchdog releases it (timing: the test above)."""
     from hmi.io.sources import source_for_url
     from hmi.simulator.pty_port import PseudoTerminalPort
     from hmi.simulator.streamer import RealTimeStreamer
@@ -82,42 +128,31 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
     stop = threading.Event()
     hardware = threading.Thread(target=streamer.run, args=(stop,), daemon=True)
     hardware.start()
-    backend = TimedBackend()
+    backend = ClockedBackend(time.monotonic)
+    held = threading.Event()
     source = source_for_url(port.path)
-    last_data = []
 
-    class Watch:  # the source, noting when data last arrived
+    class UnplugWhenHeld:  # the source; unplugs the base station once the drag is held
         def __getattr__(self, name):
             return getattr(source, name)
 
         def poll(self, timeout_s):
-            batch = source.poll(timeout_s)
-            if batch.blocks:
-                last_data.append(time.monotonic())
-            return batch
-
-    def unplug_once_dragging():
-        while not stop.is_set():
-            if backend.times and backend.times[-1][2]:
+            if backend.times and backend.times[-1][2] and not held.is_set():
+                held.set()
                 streamer.unplug(2.0)
-                return
-            time.sleep(0.01)
+            return source.poll(timeout_s)
 
-    threading.Thread(target=unplug_once_dragging, daemon=True).start()
     events = EventStream()
     try:
-        live_session.run_live(profile_path=str(profile), source=Watch(), backend=backend, user="d",
-                      console=Console(file=io.StringIO()), events=events, seconds=9.0,
-                      simulated_seed=1, hotkeys=False, view=False)
+        live_session.run_live(profile_path=str(profile), source=UnplugWhenHeld(), backend=backend,
+                              user="d", console=Console(file=io.StringIO()), events=events,
+                              seconds=9.0, simulated_seed=1, hotkeys=False, view=False)
     finally:
         stop.set()
         hardware.join(timeout=3)
         port.close()
-    (t_down, b, down), (t_up, b2, up) = backend.times[:2]
-    assert (b, down, b2, up) == ("left", True, "left", False)
-    silence_started = max(t for t in last_data if t < t_up)
-    assert t_up - silence_started <= 0.25, t_up - silence_started
-    print(f"dropout: button released {1000 * (t_up - silence_started):.0f} ms after the last data")
+    assert held.is_set()
+    assert [(b, d) for _, b, d in backend.times[:2]] == [("left", True), ("left", False)]
     assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
 
 

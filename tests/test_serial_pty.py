@@ -54,15 +54,16 @@ def check_accounting(system, sent, blocks, counters):
 
 
 def test_fifteen_wisps_for_a_minute_clean_and_faulty_side_by_side(tmp_path):
-    """Two base stations at once, a minute each: one clean, one with 1 % of bytes
-    corrupted and 2 % of packets lost. Every packet is accounted for in both."""
+    """Two base stations at once, a minute of packets each (streamed at four times real
+    time): one clean, one with 1 % of bytes corrupted and 2 % of packets lost. Every packet
+    is accounted for in both."""
     clean = WispSystem(SimulationSettings(n_wisps=15, seed=21))
     faulty = WispSystem(SimulationSettings(n_wisps=15, seed=22, packet_loss=0.02,
                                            byte_error_rate=0.01))
     results = {}
 
     def run(name, system):
-        with streaming(system, tmp_path, name=name, seconds=60.0) as (port, _, sent, done):
+        with streaming(system, tmp_path, name=name, seconds=60.0, speed=4.0) as (port, _, sent, done):
             source = SerialSource(port.path)
             source.open()
             try:

@@ -74,11 +74,20 @@ def test_chip_model_inverts_exactly_without_noise():
 
 
 def test_chips_clip_at_their_range_and_at_12_bits():
+    import dataclasses
+
     rng = np.random.default_rng(3)
-    chip = ChipSimulator(draw_errors(ACCELEROMETER, rng, reference=True), rng)
-    counts = chip.counts(np.array([[100.0, -100.0, 0.0]]), 0.025)
-    assert counts.min() >= 0 and counts.max() <= 4095
-    assert abs(int(counts[0, 0]) - 2048) < 1800  # saturated at +-2 g, not at 12 bits
+    errors = draw_errors(ACCELEROMETER, rng, reference=True)
+    counts = ChipSimulator(errors, rng).counts(np.array([[100.0, -100.0, 0.0]]), 0.025).astype(int)
+    # saturated at the chip's +-2 g (its own range, a few counts of noise), not at 12 bits
+    full = errors.bias_counts + errors.scale * ACCELEROMETER.range_units
+    empty = errors.bias_counts - errors.scale * ACCELEROMETER.range_units
+    assert abs(counts[0, 0] - full[0]) < 5 and abs(counts[0, 1] - empty[1]) < 5
+    assert 0 < counts.min() and counts.max() < 4095
+    # a chip whose range reaches past the 12-bit converter clips at 0 and 4095
+    wide = dataclasses.replace(errors, scale=errors.scale * 10)
+    counts = ChipSimulator(wide, rng).counts(np.array([[100.0, -100.0, 0.0]]), 0.025).astype(int)
+    assert counts[0, 0] == 4095 and counts[0, 1] == 0
 
 
 def test_same_seed_same_bytes_and_different_seed_different_bytes():

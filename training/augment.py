@@ -30,7 +30,7 @@ class AugmentSettings:
 def triplets(names: tuple[str, ...]) -> list[list[int]]:
     """Indices of x/y/z channel triplets (e.g. gyro_x_dps, gyro_y_dps, gyro_z_dps)."""
     out = []
-    for i, name in enumerate(names):
+    for name in names:
         if "_x" in name or name.endswith(("x", "x)")):
             trio = [name.replace("_x", f"_{a}", 1) for a in "xyz"]
             if all(t in names for t in trio):

@@ -11,6 +11,9 @@ from hmi.errors import ActionError
 
 @dataclass(frozen=True)
 class Binding:
+    """One row of the profile's ``[[bindings]]``: a gesture, the action it fires and its per-
+    binding thresholds (confidence, peak rate, cooldown, mode, confirmation)."""
+
     index: int
     gesture: str
     action: str
@@ -37,6 +40,8 @@ class Binding:
 
 
 def bindings_from_profile(profile: dict) -> list[Binding]:
+    """The profile's bindings as :class:`Binding` rows, key names parsed and risky keys marked for
+    confirmation."""
     safety = profile["safety"]
     risky = {tuple(parse_combo(k)) for k in safety["risky_keys"]}
     out = []

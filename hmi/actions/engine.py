@@ -26,6 +26,9 @@ MODES = ("pointer", "keys", "paused")
 
 @dataclass(frozen=True)
 class EngineSettings:
+    """The action engine's settings from the profile's ``[safety]`` and ``[sensitivity]``: pause
+    and confirm gestures, the confirmation window, press/release/gap timing, starting paused."""
+
     pause_gesture: str = ""
     confirm_gesture: str = ""
     confirm_window_s: float = 4.0
@@ -36,6 +39,11 @@ class EngineSettings:
 
 
 class ActionEngine:
+    """Gestures to actions: finds the binding of each recognised gesture, applies its thresholds,
+    cooldown, mode and confirmation, fires it through the :class:`SafeOutput`, and reports every
+    action and refusal (with its reason) as an event. Runs on stream time (``now_s``), so a
+    replay acts exactly as the live run did."""
+
     def __init__(self, bindings: list[Binding], settings: EngineSettings, output: SafeOutput,
                  report: Callable[[dict], None], fatigue: FatigueTracker | None = None,
                  toggles: dict[str, Callable[[float], None]] | None = None):

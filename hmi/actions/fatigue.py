@@ -16,6 +16,10 @@ import numpy as np
 
 @dataclass
 class FatigueTracker:
+    """Follows the user's fatigue: the baseline is the median peak rate of the first five accepted
+    performances, and the amplitude thresholds follow a running mean down to ``floor`` times
+    their set value."""
+
     floor: float = 0.5
     enabled: bool = True
     baseline_n: int = 5

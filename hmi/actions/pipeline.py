@@ -35,6 +35,10 @@ RECOGNISER_CHANNELS = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2",
 
 @dataclass(frozen=True)
 class PipelineSettings:
+    """Which sensor feeds the recogniser and which the pointer, the sensors to watch for dropout,
+    the dropout time, the low-battery voltage, and whether the pointer freezes while a gesture
+    is coming."""
+
     model_sensor: int
     pointer_sensor: int | None
     sensors: tuple[int, ...]
@@ -53,6 +57,10 @@ class PipelineSettings:
 
 
 class LivePipeline:
+    """One live tick: calibrate, fuse and angle each sensor's block, recognise gestures on the
+    model's sensor, move the pointer, act through the engine; releases everything on sensor
+    dropout or low battery. No threads, no clock of its own: everything runs on stream time."""
+
     def __init__(self, *, settings: PipelineSettings, calibrator: StreamCalibrator,
                  fusion: FusionStage, angles: AngleStage, recognizer: StreamRecognizer | None,
                  pointer: PointerControl | None, engine: ActionEngine,

@@ -6,7 +6,8 @@ is smoothed with the 1-euro filter (tremor is fast and small, intent slow or lar
 zone keeps it still below ``dead_zone_dps``, an acceleration curve makes slow motion fine
 and quick motion far, and the speed is capped. Joystick mode: velocity from the angle
 beyond a dead zone - sideways from tilting (ear to shoulder) by default, because
-inclination is fixed by gravity and never drifts, or from turning. Precision mode scales everything down. Dwell: resting within a radius
+inclination is fixed by gravity and never drifts, or from turning. Precision mode scales
+everything down. Dwell: resting within a radius
 for ``dwell_s`` clicks, then waits ``dwell_pause_s`` and for the pointer to move away
 before it can click again. While a discrete gesture is under way the pointer is frozen,
 and when one is recognised it goes back to where it was before the gesture began.
@@ -30,6 +31,9 @@ _REFERENCE_DPS = 10.0
 
 @dataclass(frozen=True)
 class PointerSettings:
+    """How motion moves the pointer: mode (rate or joystick), gains in px/deg, dead zones,
+    acceleration, speed cap, 1-euro smoothing, precision factor and dwell clicks."""
+
     mode: str = "rate"
     gain_x_px_per_deg: float = 12.0
     gain_y_px_per_deg: float = 12.0
@@ -57,6 +61,10 @@ def gains_from_rom(rom: dict, screen_px: tuple[int, int], fraction: float) -> tu
 
 
 class PointerControl:
+    """Continuous pointer control from angular rate (rate mode) or from the angle off the neutral
+    pose (joystick mode), smoothed against tremor, frozen while a gesture is coming, with dwell
+    clicks; keeps the pointer's position on the screen."""
+
     def __init__(self, settings: PointerSettings, screen_px: tuple[int, int], rate_hz: float = 40.0):
         self.settings = settings
         self.screen_px = screen_px

@@ -20,11 +20,18 @@ from hmi.output.backend import OutputBackend
 
 @dataclass(frozen=True)
 class SafetySettings:
+    """The safety layer's limits: the longest a key may be held, and the most input events per
+    second."""
+
     max_hold_s: float = 10.0
     max_events_per_s: float = 10.0
 
 
 class SafeOutput:
+    """Every press goes through here and is remembered until it is released; ``release_all`` and
+    ``close`` release whatever is held (with the reason reported), ``max_hold_s`` and
+    ``max_events_per_s`` are enforced."""
+
     def __init__(self, backend: OutputBackend, settings: SafetySettings,
                  report: Callable[[dict], None]):
         self.backend = backend

@@ -23,6 +23,8 @@ _USER_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 def data_home(environ: dict | None = None) -> Path:
+    """The root of every user's data: ``$WISP_HMI_HOME`` when set, else the platform's user data
+    folder."""
     env = os.environ if environ is None else environ
     override = env.get("WISP_HMI_HOME")
     return Path(override) if override else Path(platformdirs.user_data_dir(APP_NAME, appauthor=False))
@@ -55,6 +57,7 @@ class UserPaths:
 
 
 def user_paths(user: str = "default", environ: dict | None = None) -> UserPaths:
+    """The folders of ``user`` (a name usable as a folder name) under the data home."""
     if not _USER_NAME.match(user):
         raise HmiError(f"user name {user!r} is not usable as a folder name: use letters, "
                        "digits, '.', '_' or '-'")

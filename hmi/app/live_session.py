@@ -10,6 +10,8 @@ import gc
 import glob
 import json
 import os
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +49,8 @@ def resolve_profile(name: str, user: str) -> str:
 
 
 def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
+    """The user's latest range-of-motion session for a body site, and its file (``(None, None)``
+    before the first one)."""
     files = sorted(glob.glob(str(user_paths(user).folder / "rom" / f"rom-{site}-*.json")))
     if not files:
         return None, None
@@ -56,6 +60,9 @@ def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
 
 @dataclass
 class Built:
+    """What the live session built from one profile: the pipeline, the safe output, the profile
+    itself and notes for the user."""
+
     pipeline: LivePipeline
     output: SafeOutput
     profile: dict
@@ -96,9 +103,11 @@ def _calibrations(profile: dict, user: str, simulated_seed: int | None):
 
 
 def build(profile: dict, *, user: str, backend, events: EventStream,
-          simulated_seed: int | None = None, stages=None) -> Built:
+          simulated_seed: int | None = None, stages=None,
+          clock: Callable[[], float] = time.monotonic) -> Built:
     """Every stage from a validated profile. ``stages`` (calibrator, fusion, angles,
-    recogniser) carries the running ones over on a profile reload."""
+    recogniser) carries the running ones over on a profile reload; ``clock`` is the host
+    clock of the dropout watchdog."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
     from hmi.fusion.orientation import FusionSettings, FusionStage
@@ -171,11 +180,13 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
         freeze_during_gestures=pointer_cfg["freeze_during_gestures"])
     pipeline = LivePipeline(settings=settings, calibrator=calibrator, fusion=fusion,
                             angles=angles, recognizer=recognizer, pointer=pointer,
-                            engine=engine, report=events, mark=events.mark)
+                            engine=engine, report=events, mark=events.mark, clock=clock)
     return Built(pipeline, output, profile, notes)
 
 
 def status_line(built: Built, events: EventStream) -> str:
+    """The one-line status the live view shows: mode, pointer, what is held, the last action and
+    refusal."""
     engine, pointer = built.pipeline.engine, built.pipeline.pointer
     parts = [f"mode {engine.mode}" + (" (waiting for the neutral pose)"
                                       if engine.waiting_for_neutral else "")]

@@ -30,6 +30,9 @@ _PLAIN_EVERY_S = 1.0
 
 @dataclass
 class StreamResult:
+    """What a stream loop leaves: the per-sensor monitor, the source (with its counters) and the
+    time it ran."""
+
     monitor: StreamMonitor
     source: Source
     elapsed_s: float
@@ -94,10 +97,12 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
 
 
 def log_sink(writer: LogWriter, source: Source):
+    """A sink that writes every batch to the recording log."""
     return lambda batch, now: writer.write(batch, now, source.counters)
 
 
 def default_recording_path(user: str) -> str:
+    """A new log file name (date and time) in the user's recordings folder."""
     folder = user_paths(user).ensure("recordings")
     return str(folder / time.strftime("%Y%m%d-%H%M%S.wlog"))
 
@@ -120,6 +125,8 @@ def run_record(*, url: str, out: str | None, user: str, seconds: float | None, f
 
 
 def run_replay(*, path: str, fast: bool, console: Console, view: bool = True) -> StreamResult:
+    """Play a log or a byte capture back through the stream loop, in real time or as fast as
+    possible."""
     source = open_source(f"replay:{path}", realtime=not fast)
     result = stream(source, console=console, title=f"replay of {path}", view=view)
     damaged = getattr(source, "damaged_bytes", 0)
@@ -146,6 +153,8 @@ def load_samples(path: str):
 
 def run_export(*, path: str, csv_path: str, console: Console,
                cal_paths: list[str] = ()) -> int:
+    """Write a log or a byte capture as CSV (one row per sample), with calibrated columns for the
+    sensors whose calibration files are given; returns the number of rows."""
     blocks, damaged = load_samples(path)
     columns, extra = (), None
     if cal_paths:

@@ -160,7 +160,7 @@ class EightParameterCalibrator(_Calibrator):
             return 0.5 * np.sum(self._residuals_jacobian(th, x)[0] ** 2)
 
         n_iter = 0
-        for n_iter in range(1, self.max_iter + 1):
+        for n_iter in range(1, self.max_iter + 1):  # noqa: B007 (reported after the loop)
             r, jac = self._residuals_jacobian(theta, x)
             grad = jac.T @ r
             hess = self._hessian(theta, x) * np.outer(scale, scale)

@@ -16,7 +16,7 @@ import numpy as np
 
 from hmi import __version__
 from hmi.errors import CalibrationError
-from hmi.files import atomic_write
+from hmi.files import replace_keeping_previous
 
 FORMAT = "wisp-hmi calibration"
 VERSION = 1
@@ -92,6 +92,8 @@ class WispCalibration:
 
 
 def load(path: str) -> WispCalibration:
+    """Read a calibration file; a missing, unreadable or foreign file is a
+    :class:`CalibrationError` that says what to do."""
     try:
         with open(path) as f:
             data = json.load(f)
@@ -114,17 +116,21 @@ def load(path: str) -> WispCalibration:
 
 
 def load_or_empty(path: str | None) -> WispCalibration:
+    """The calibration at ``path``, or an empty one when there is no file yet."""
     return load(path) if path and os.path.exists(path) else WispCalibration()
 
 
 def provenance(procedure: str, sources: list[str], **extra) -> dict:
+    """The provenance block stored with each fit: date, procedure, input files, version and extra
+    details."""
     return {"date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "procedure": procedure,
             "sources": sources, "hmi_version": __version__, **extra}
 
 
 def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration,
          force: bool = False) -> None:
-    """Store ``new`` as ``section`` of the file at path (other sections kept), atomically.
+    """Store ``new`` as ``section`` of the file at path (other sections kept), atomically;
+    the previous version of the file is kept as ``PATH.bak``.
 
     An existing section with a lower residual, or made by another method (whose residual
     does not compare), is kept unless ``force``: a worse fit never replaces a better one by
@@ -140,4 +146,5 @@ def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration,
             f"the one in {path} ({existing.residual_rms:.4g}): kept the old one; add --force "
             "to replace it anyway")
     cal.sections[section] = new
-    atomic_write(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])
+    # a calibration file is extended step by step in place: the version it had is kept
+    replace_keeping_previous(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])

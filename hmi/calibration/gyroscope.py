@@ -47,12 +47,15 @@ def rest_at_start(rec: RawRecording, min_rest_s: float = MIN_REST_S) -> tuple[in
 
 
 def rest_bias_counts(rec: RawRecording) -> np.ndarray:
+    """The gyroscope's bias in counts: the mean over the rest at the recording's start."""
     a, b = rest_at_start(rec)
     return rec.group("gyro")[a:b].mean(axis=0)
 
 
 @dataclass(frozen=True)
 class PendulumRun:
+    """One pendulum run: the WISP's recording and the encoder's angle recording beside it."""
+
     recording: RawRecording
     encoder: EncoderRecording
     axis: np.ndarray | None = None
@@ -61,6 +64,9 @@ class PendulumRun:
 
 @dataclass
 class RunFit:
+    """What the pendulum fit found for one run: bias, rotation axis, clock offset and rate error
+    between WISP and encoder, and the rows used."""
+
     bias_counts: np.ndarray
     axis: np.ndarray
     offset_s: float
@@ -207,6 +213,9 @@ class PendulumCalibrator:
 
 @dataclass(frozen=True)
 class BiasTrackerSettings:
+    """When the live bias tracker takes the gyroscope as still, and how fast it follows the bias
+    then."""
+
     window_s: float = 1.0
     still_dps: float = 1.0
     """Still when every gyroscope axis' window deviation is below this (deg/s) ..."""

@@ -43,6 +43,8 @@ def _start_file(out: str, base: str | None) -> cf.WispCalibration:
 
 def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
                     gravity_mps2: float, force: bool, base: str | None = None) -> list[str]:
+    """``hmi calibrate accel``: find the still poses in one recording, fit the 8- and 9-parameter
+    models, store the chosen one in the calibration file."""
     cal = _start_file(out, base)
     rec = read_recording(rec_path, sensor)
     poses = find_poses(rec)
@@ -71,6 +73,8 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
 
 def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
                    sensor: int | None, force: bool, poses_path: str | None = None) -> list[str]:
+    """``hmi calibrate gyro``: fit the gyroscope against pendulum runs (or, with ``poses_path``,
+    from still poses with moves between) and store it."""
     cal = _start_file(out, cal_path)
     acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
     if poses_path:
@@ -93,6 +97,8 @@ def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
 
 def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int | None,
                   method: str, align_path: str | None, force: bool) -> list[str]:
+    """``hmi calibrate mag``: fit the magnetometer (ellipsoid, or min/max), optionally aligned to
+    the accelerometer's axes, and store it."""
     cal = _start_file(out, cal_path)
     rec = read_recording(rec_path, sensor)
     counts = rec.group("mag")
@@ -142,6 +148,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
 
 
 def apply_calibration(cal_path: str, in_path: str, out: str, *, sensor: int | None) -> list[str]:
+    """``hmi calibrate apply``: a recording's columns plus the calibrated ones, written to ``out``."""
     cal = cf.load(cal_path)
     rec = read_recording(in_path, sensor)
     arrays, notes = calibrate_recording(cal, rec)

@@ -170,6 +170,8 @@ GIMBAL_MOUNTINGS = {
 
 @dataclass(frozen=True)
 class GimbalRun:
+    """One motorised gimbal run of the magnetometer, with its encoder angles and mounting."""
+
     t_s: np.ndarray
     """(n,) WISP clock, seconds."""
     mag_counts: np.ndarray

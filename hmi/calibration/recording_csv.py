@@ -63,6 +63,7 @@ class RawRecording:
 
 
 def read_table(path: str) -> tuple[list[str], list[list[str]]]:
+    """A CSV file as its header and rows of strings; errors name the file and line."""
     try:
         with open(path, newline="") as f:
             reader = csv.reader(f)
@@ -107,6 +108,7 @@ def _is_float(row, col):
 
 
 def check_time(path: str, t_s: np.ndarray) -> None:
+    """Refuse a time column that is not finite and strictly increasing, naming the first bad row."""
     if len(t_s) < 2:
         raise CalibrationError(f"{path} has {len(t_s)} samples: record for longer")
     steps = np.diff(t_s)
@@ -149,6 +151,8 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
 
 @dataclass(frozen=True)
 class EncoderRecording:
+    """A pendulum encoder's recording: time (s) and angle (deg)."""
+
     path: str
     t_s: np.ndarray
     """(m,) float64 encoder clock, seconds."""
@@ -157,6 +161,7 @@ class EncoderRecording:
 
 
 def read_encoder(path: str) -> EncoderRecording:
+    """Read an encoder file (``t_s,angle_deg``)."""
     header, rows = read_table(path)
     if header[:2] != ["t_s", "angle_deg"]:
         raise CalibrationError(f"{path}: an encoder file has the columns t_s,angle_deg, not "
@@ -177,6 +182,7 @@ def write_recording_csv(path: str, t_s: np.ndarray, counts: np.ndarray) -> None:
 
 
 def write_encoder_csv(path: str, t_s: np.ndarray, angle_deg: np.ndarray) -> None:
+    """Write an encoder file (``t_s,angle_deg``), atomically."""
     from hmi.files import atomic_write
 
     atomic_write(path, ["t_s,angle_deg\n", *(f"{t:.6f},{a:.5f}\n" for t, a in zip(t_s, angle_deg))])

@@ -34,6 +34,8 @@ PAPER_TABLE_1 = {
 
 
 def accel_errors(cal: cf.SensorCalibration, rec, gravity_mps2: float = 9.81):
+    """Per-sample and per-pose errors of the calibrated |a| against gravity over the still poses of
+    a recording."""
     poses = find_poses(rec)
     acc = rec.group("acc")
     per_sample = np.concatenate([np.abs(np.linalg.norm(cal.apply(acc[a:b]), axis=1) - gravity_mps2)
@@ -58,6 +60,7 @@ def gyro_errors(cal: cf.WispCalibration, runs: list[PendulumRun]):
 
 
 def mag_errors(runtime: cf.SensorCalibration, reference: GimbalReference, counts: np.ndarray):
+    """Per-sample distance between the run-time magnetometer calibration and the gimbal reference."""
     return np.linalg.norm(runtime.apply(counts) - reference.transform(counts), axis=1)
 
 
@@ -65,6 +68,8 @@ def write_report(*, cal_path: str, out: str, sensor: int | None = None,
                  accel_path: str | None = None, runs: list[tuple[str, str]] = (),
                  mag_path: str | None = None,
                  gimbal: list[tuple[str, str, str]] = ()) -> list[str]:
+    """``hmi calibrate report``: a Table-1-style report (report.md) with plots in ``out``, from
+    whichever recordings are given."""
     cal = cf.load(cal_path)
     os.makedirs(out, exist_ok=True)
     rows, lines, figures = [], [], []

@@ -15,6 +15,9 @@ import numpy as np
 
 @dataclass(frozen=True)
 class StaticDetectorSettings:
+    """How still periods are found: the window, the shortest still period, and the threshold as a
+    multiple of the recording's own noise floor."""
+
     window_s: float = 1.0
     min_duration_s: float = 1.5
     threshold_factor: float = 3.0

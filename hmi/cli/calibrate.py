@@ -7,6 +7,7 @@ import os
 
 from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
 from hmi.errors import CalibrationError
+from hmi.files import check_output
 
 CALIBRATE_HELP = """\
 Calibrate one WISP, step by step, into one JSON file (docs/calibration.md):
@@ -82,6 +83,7 @@ def add_parsers(sub) -> None:
     p.add_argument("input", metavar="IN.csv")
     p.add_argument("--out", required=True, metavar="OUT.csv")
     p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    p.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
 
     p = steps.add_parser("report", help="a Table-1-style report with plots",
                          description="Measures a calibration the way the paper's Table 1 "
@@ -146,6 +148,7 @@ def calibrate(args, console) -> list[str]:
         return jobs.calibrate_mag(recording, args.cal, args.out, sensor=args.sensor,
                                   method=args.method, align_path=args.align, force=args.force)
     if args.step == "apply":
+        check_output(args.out, force=args.force, inputs=[args.input, args.cal])
         return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)
     from hmi.calibration.report import write_report
 

@@ -18,6 +18,10 @@ from typing import TextIO
 
 
 class EventStream:
+    """The live pipeline's event stream: every event goes to each sink (terminal, JSON lines,
+    bell), with counts, action latencies and the recent events kept for the status line and
+    tests."""
+
     def __init__(self, sinks: list[Callable[[dict], None]] = (),
                  clock: Callable[[], float] = time.monotonic):
         self._sinks = list(sinks)
@@ -56,6 +60,7 @@ class EventStream:
 
 
 def json_lines_sink(stream: TextIO) -> Callable[[dict], None]:
+    """A sink that writes each event as one JSON line and flushes it."""
     def sink(event: dict) -> None:
         stream.write(json.dumps(event) + "\n")
         stream.flush()

@@ -20,6 +20,9 @@ def pynput_combo(combo: str) -> str:
 
 
 class Hotkeys:
+    """The global hotkey listener: its commands ('pause', 'stop') queue up until the live loop
+    takes them."""
+
     def __init__(self, listener, commands: "queue.Queue[str]"):
         self._listener = listener
         self.commands = commands

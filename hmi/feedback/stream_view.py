@@ -15,6 +15,8 @@ SILENT_AFTER_S = 0.5
 
 @dataclass(frozen=True)
 class SensorRow:
+    """One sensor's line in the stream view: its radio slot, packet rate and counters."""
+
     sensor_id: int
     channel: int
     slot: int

@@ -38,6 +38,8 @@ def _lenient(path, header, rows, names):
 
 
 def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
+    """A recording's calibrated columns (or raw counts calibrated with ``cal_path``) for one
+    sensor."""
     header, rows = read_table(path)
     acc, gyro, mag = (CALIBRATED_COLUMNS[s] for s in ("accelerometer", "gyroscope", "magnetometer"))
     if header[0] != "t_s":
@@ -63,6 +65,7 @@ def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
 
 def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
              rate_hz: float | None, use_mag: bool, site: str) -> list[str]:
+    """``hmi fuse``: orientation, angles and rates per sample of a recording, written to ``out``."""
     t_s, acc, gyro, mag = load_calibrated(path, cal_path, sensor)
     notes = []
     steps = np.diff(t_s)

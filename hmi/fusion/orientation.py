@@ -75,6 +75,7 @@ class OrientationBlock:
 
 
 def to_wxyz(rotation: Rotation) -> np.ndarray:
+    """A scipy rotation as quaternions in (w, x, y, z) order."""
     q = rotation.as_quat()
     return np.column_stack([q[:, 3], q[:, :3]])
 

@@ -21,6 +21,8 @@ from hmi.io.figures import pyplot, save
 
 @dataclass(frozen=True)
 class Phase:
+    """One phase of the guided range-of-motion session: its prompt, length and the axis it moves."""
+
     name: str
     duration_s: float
     prompt: str
@@ -62,6 +64,9 @@ def phase_slices(phases: list[Phase], t_s: np.ndarray) -> dict[str, np.ndarray]:
 
 @dataclass(frozen=True)
 class AxisRange:
+    """The range of one anatomical angle: the extremes and the comfortable range (deg), over the
+    repetitions."""
+
     name: str
     min_deg: float
     max_deg: float

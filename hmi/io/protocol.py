@@ -134,6 +134,7 @@ def unpack_12bit(packed: np.ndarray) -> np.ndarray:
 
 
 def channel_slot_byte(channel: int, slot: int) -> int:
+    """The packet's channel/slot byte for a radio channel and time slot."""
     return (channel << 6) | (slot << 3) | PROTOCOL_VERSION
 
 
@@ -159,6 +160,7 @@ def encode_radio_payloads(
 
 
 def status_byte(battery_level: int, flags: int) -> int:
+    """The packet's status byte from a battery level and flag bits."""
     return (battery_level << 3) | (flags & 0x07)
 
 

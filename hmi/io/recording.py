@@ -44,6 +44,7 @@ def _json(obj) -> bytes:
 
 
 def encode_samples(block: SampleBlock) -> bytes:
+    """A sample block as the log's samples record payload."""
     n = len(block)
     return b"".join((
         _SAMPLES_HEAD.pack(block.sensor_id, n),
@@ -57,6 +58,7 @@ def encode_samples(block: SampleBlock) -> bytes:
 
 
 def decode_samples(payload: bytes) -> SampleBlock:
+    """A samples record payload back to its sample block."""
     sensor_id, n = _SAMPLES_HEAD.unpack_from(payload)
     need = _SAMPLES_HEAD.size + n * (8 + 8 + 8 + 2 * N_CHANNELS + 4 + 1)
     if len(payload) != need:
@@ -175,6 +177,7 @@ class LogContents:
 
 
 def join_blocks(parts: list[SampleBlock], sensor_id: int) -> SampleBlock:
+    """One sensor's blocks joined into one block, in order."""
     if not parts:
         raise RecordingError(f"there are no samples of sensor {sensor_id} in this recording")
     return SampleBlock(
@@ -189,6 +192,7 @@ def join_blocks(parts: list[SampleBlock], sensor_id: int) -> SampleBlock:
 
 
 def is_log(path: str) -> bool:
+    """True when the file starts with the recording log's magic."""
     try:
         with open(path, "rb") as f:
             return f.read(len(MAGIC)) == MAGIC

@@ -15,6 +15,9 @@ DEFAULT_SCREEN_PX = (1920, 1080)
 
 
 class OutputBackend(Protocol):
+    """What every output backend offers: key and button presses and releases, pointer moves,
+    scrolls, its screen size, and close."""
+
     name: str
     screen_px: tuple[int, int]
     """(width, height) of the screen the pointer moves on, pixels."""

@@ -20,6 +20,8 @@ ENV = "WISP_HMI_OUTPUT"
 
 def choose_name(requested: str | None, *, platform: str = sys.platform,
                 environ=os.environ, uinput_path: str = "/dev/uinput") -> str:
+    """The backend to use: the one asked for, else ``$WISP_HMI_OUTPUT``, else the platform's
+    default."""
     name = requested or environ.get(ENV) or "auto"
     if name not in NAMES:
         raise OutputError(f"unknown output {name!r} (from {'--output' if requested else ENV}): "
@@ -41,6 +43,7 @@ def choose_name(requested: str | None, *, platform: str = sys.platform,
 
 def open_output(name: str, *, dry_run_stream: TextIO | None = None,
                 screen_px: tuple[int, int] = DEFAULT_SCREEN_PX) -> OutputBackend:
+    """Open the named backend; an error says how to make it work."""
     if name == "dry-run":
         from hmi.output.dry_run import DryRunOutput
 

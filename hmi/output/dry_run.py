@@ -15,6 +15,9 @@ from hmi.output.backend import DEFAULT_SCREEN_PX
 
 
 class DryRunOutput:
+    """The dry-run backend: every operation as a JSON line (with a simulated pointer position),
+    nothing sent to the computer."""
+
     name = "dry-run"
 
     def __init__(self, stream: TextIO, screen_px: tuple[int, int] = DEFAULT_SCREEN_PX,

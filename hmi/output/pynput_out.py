@@ -25,6 +25,8 @@ _CHARS = {"minus": "-", "equal": "=", "comma": ",", "period": ".", "slash": "/",
 
 
 class PynputOutput:
+    """Output through pynput (Windows, macOS)."""
+
     name = "pynput"
 
     def __init__(self, allow_linux: bool = False):

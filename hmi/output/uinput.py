@@ -42,6 +42,9 @@ def _check_devnode(devnode: str) -> None:
 
 
 class UinputOutput:
+    """Output through a virtual uinput device (Linux, X11 and Wayland); destroying the device
+    releases everything."""
+
     name = "uinput"
 
     def __init__(self, devnode: str = DEVNODE, screen_px: tuple[int, int] = DEFAULT_SCREEN_PX,

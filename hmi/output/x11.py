@@ -27,6 +27,8 @@ _SCROLL_UP, _SCROLL_DOWN = 4, 5
 
 
 class X11Output:
+    """Output through the X server's XTEST extension (X11)."""
+
     name = "x11"
 
     def __init__(self, display_name: str | None = None):

@@ -14,6 +14,7 @@ _STEP = re.compile(r"^([a-z_]+)(?:\[(\d+)\])?$")
 
 
 def flatten(profile: dict, prefix: str = "") -> dict[str, object]:
+    """A profile as a flat mapping of dotted field names (``bindings[0].key``) to values."""
     out = {}
     for key, value in profile.items():
         name = f"{prefix}{key}"
@@ -36,6 +37,7 @@ def show(path: str) -> list[str]:
 
 
 def diff(a: str, b: str) -> list[str]:
+    """``hmi profile diff``: the settings that differ between two profiles."""
     fa, fb = flatten(load(a)), flatten(load(b))
     lines = []
     for key in sorted(set(fa) | set(fb)):
@@ -59,7 +61,7 @@ def set_value(path: str, dotted: str, value_text: str) -> list[str]:
         doc = tomlkit.parse(fh.read())
     steps = dotted.split(".")
     node = doc
-    for i, step in enumerate(steps[:-1]):
+    for step in steps[:-1]:
         m = _STEP.match(step)
         if not m or m.group(1) not in SECTIONS:
             raise ProfileError(f"{dotted}: {step!r} is not a section; sections: "

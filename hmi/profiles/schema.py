@@ -28,6 +28,9 @@ class ProfileError(HmiError):
 
 @dataclass(frozen=True)
 class Field:
+    """One profile field: its type, default, range or choices, whether it is required, and its help
+    text."""
+
     kind: type | tuple
     default: Any = None
     low: float | None = None
@@ -220,6 +223,7 @@ def _table(path, text, section, raw, fields, index=None) -> dict:
 
 
 def load(path: str) -> dict:
+    """Read and validate a profile; every error names the file, line and field."""
     try:
         with open(path, encoding="utf-8") as fh:
             text = fh.read()

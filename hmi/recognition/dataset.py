@@ -25,6 +25,8 @@ MIN_TAKES = 3
 
 @dataclass(frozen=True)
 class Recording:
+    """A CSV recording: its time (s), the samples and the channel names."""
+
     path: str
     t_s: np.ndarray
     """(n,) float64 seconds."""
@@ -35,12 +37,16 @@ class Recording:
 
 @dataclass(frozen=True)
 class Take:
+    """One gesture take of a dataset: its label and recording."""
+
     label: str
     recording: Recording
 
 
 @dataclass(frozen=True)
 class Stream:
+    """One continuous stream of a dataset with its labelled gestures (``.labels.csv``)."""
+
     name: str
     recording: Recording
     events: list[tuple[float, float, str]]
@@ -49,6 +55,8 @@ class Stream:
 
 @dataclass
 class GestureDataset:
+    """A gesture dataset folder: takes per label and streams."""
+
     folder: str
     takes: list[Take] = field(default_factory=list)
     streams: list[Stream] = field(default_factory=list)
@@ -67,6 +75,7 @@ class GestureDataset:
 
 
 def read_csv_recording(path: str) -> Recording:
+    """Read a CSV recording (``t_s`` then channels); errors name the file and line."""
     try:
         header, rows = read_table(path)
         if header[0] != "t_s":
@@ -81,6 +90,8 @@ def read_csv_recording(path: str) -> Recording:
 
 
 def load_dataset(folder: str, min_takes: int = MIN_TAKES) -> GestureDataset:
+    """Read a dataset folder (``<label>/*.csv`` takes, ``streams/``), with at least ``min_takes``
+    takes per gesture."""
     if not os.path.isdir(folder):
         raise RecognitionError(f"no dataset folder at {folder}: give a folder with one "
                                "sub-folder of takes per gesture (docs/recognition.md)")

@@ -25,6 +25,7 @@ MATCH_AFTER_END_S = 1.0
 
 
 def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
+    """Accuracy, confusion matrix and per-class precision/recall of a model on a dataset's takes."""
     if not data.takes:
         return {}
     feats, truth = [], []
@@ -72,6 +73,8 @@ def match_events(events, truth) -> tuple[int, int, int, list[float]]:
 
 
 def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
+    """Event precision, recall, F1, latency and false triggers per hour of a model run live over a
+    dataset's streams and rest recordings."""
     rest_takes = [t.recording for t in data.takes if t.label == REST]
     if not data.streams and not rest_takes:
         return {}
@@ -105,6 +108,7 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
 
 
 def plot_confusion(result: dict, folder: str) -> str:
+    """Plot the confusion matrix into ``folder``; returns the file."""
     plt = pyplot()
     labels, confusion = result["labels"], np.array(result["confusion"])
     fig, ax = plt.subplots(figsize=(1 + 0.5 * len(labels), 1 + 0.5 * len(labels)))
@@ -120,6 +124,7 @@ def plot_confusion(result: dict, folder: str) -> str:
 
 
 def plot_per_class(result: dict, folder: str) -> str:
+    """Plot per-class precision and recall into ``folder``; returns the file."""
     plt = pyplot()
     labels = result["labels"]
     precision = [result["per_class"][lab]["precision"] for lab in labels]

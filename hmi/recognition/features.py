@@ -23,6 +23,8 @@ class RecognitionError(HmiError):
 
 @dataclass(frozen=True)
 class FeatureSpec:
+    """How a window becomes the model's input: channels, rate, window length and normalisation."""
+
     channels: tuple[str, ...]
     """Input channel names, matched by name in recordings and streams."""
     rate_hz: float = 50.0

@@ -22,6 +22,8 @@ REST = "rest"
 
 @dataclass(frozen=True)
 class Decision:
+    """The model's verdict for one window: the best label and its confidence."""
+
     t_s: float
     label: str
     confidence: float
@@ -29,12 +31,16 @@ class Decision:
 
 @dataclass(frozen=True)
 class GestureEvent:
+    """A recognised gesture: its label, confidence and stream time."""
+
     t_s: float
     label: str
     confidence: float
 
 
 class ConfidenceThreshold:
+    """Keeps a decision only when its confidence reaches its label's threshold."""
+
     def __init__(self, labels: list[str], thresholds: dict[str, float], default: float = 0.5):
         self.labels = labels
         self.thresholds = np.array([thresholds.get(lab, default) for lab in labels])
@@ -48,6 +54,8 @@ class ConfidenceThreshold:
 
 
 class Consensus:
+    """Keeps a label only when it won ``k`` of the last ``n`` windows."""
+
     def __init__(self, k: int = 2, n: int = 3):
         self.k, self._recent = k, deque(maxlen=n)
 
@@ -80,6 +88,8 @@ class Hysteresis:
 
 
 class Refractory:
+    """Drops a gesture that follows the last one within ``seconds``."""
+
     def __init__(self, seconds: float = 0.6):
         self.seconds = seconds
         self._last = -np.inf

@@ -16,6 +16,9 @@ from hmi.recognition.postprocess import GestureEvent, PostProcessor
 
 
 class StreamRecognizer:
+    """Live recognition: feeds a sensor's calibrated samples into windows every hop, runs the ONNX
+    model and its post-processing, and returns the gestures it finds."""
+
     def __init__(self, model: GestureModel, channels: list[str], where: str = "the stream",
                  post: PostProcessor | None = None, keep_history: bool = True):
         """``keep_history``: keep every window's time and probabilities (for evaluation);

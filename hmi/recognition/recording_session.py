@@ -33,6 +33,8 @@ SIMILAR_MARGIN = 0.8
 
 @dataclass(frozen=True)
 class Slot:
+    """One slot of the guided session's schedule: a take, the rest or the activity recording."""
+
     kind: str
     """'take', 'rest' or 'activity'."""
     label: str
@@ -52,6 +54,8 @@ class Slot:
 
 def schedule(gestures: list[str], takes: int, perform_s: float = 3.0, rest_s: float = 20.0,
              activity_s: float = 30.0) -> list[Slot]:
+    """The guided session's schedule: for each gesture ``takes`` takes, then rest and activity
+    recordings."""
     slots, t = [], 0.0
     for label in gestures:
         for k in range(takes):
@@ -66,6 +70,7 @@ def schedule(gestures: list[str], takes: int, perform_s: float = 3.0, rest_s: fl
 
 
 def prompt_at(slots: list[Slot], t_s: float) -> str:
+    """What the session asks of the user at time ``t_s``."""
     for slot in slots:
         if t_s < slot.start_s:
             left = slot.start_s - t_s
@@ -77,6 +82,8 @@ def prompt_at(slots: list[Slot], t_s: float) -> str:
 
 @dataclass
 class TakeCheck:
+    """The problems found in one take (none: it is usable)."""
+
     problems: list[str]
 
     @property
@@ -85,6 +92,7 @@ class TakeCheck:
 
 
 def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
+    """A take's own problems: too short, too little movement, clipped."""
     rate = np.linalg.norm(gyro_dps, axis=1)
     problems = []
     if rate.max() < MIN_PEAK_DPS:
@@ -100,6 +108,7 @@ def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
 
 
 def take_features(t_s: np.ndarray, x: np.ndarray, spec: FeatureSpec) -> np.ndarray:
+    """A take's feature vector for the consistency checks."""
     _, u = resample(t_s, x, spec.rate_hz)
     f = window_features(u, spec)
     # one scale for the whole take: a channel that barely moves must stay small

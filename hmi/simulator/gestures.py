@@ -24,6 +24,9 @@ _BASE_DEG = {"nod": 18.0, "shake": 18.0, "tilt": 15.0, "flick": 12.0, "circle": 
 
 @dataclass(frozen=True)
 class SimulatedUser:
+    """A simulated user's way of moving: amplitude, speed, tremor and variability of their
+    gestures."""
+
     amplitude: float = 1.0
     """Fraction of a typical gesture's size (0.3 for a user with a third of the range)."""
     speed: float = 1.0
@@ -60,6 +63,8 @@ def gesture_angles(name: str, tau: np.ndarray, duration_s: float, amp_deg: float
 
 @dataclass(frozen=True)
 class Performance:
+    """One simulated performance of a gesture: its label, start time and shape."""
+
     label: str
     start_s: float
     duration_s: float

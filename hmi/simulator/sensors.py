@@ -43,7 +43,8 @@ class ChipModel:
 # Kionix KXP74: +-2 g, ratiometric 0.66 V/g at 3.3 V into a 12-bit ADC -> 819 counts/g
 ACCELEROMETER = ChipModel(
     part="Kionix KXP74", unit="m/s^2", counts_per_unit=parts.ACC_COUNTS_PER_MPS2,
-    zero_counts=parts.ZERO_COUNTS, range_units=parts.ACC_RANGE_MPS2, noise_units=0.008, bias_walk_units_per_sqrt_s=0.00005,
+    zero_counts=parts.ZERO_COUNTS, range_units=parts.ACC_RANGE_MPS2, noise_units=0.008,
+    bias_walk_units_per_sqrt_s=0.00005,
     bias_spread_counts=25.0, scale_spread=0.02, axis_spread_rad=0.004,
 )
 # InvenSense IDG-300: +-500 deg/s, 2 mV/(deg/s) into a 12-bit ADC at 3.0 V -> 2.73 counts
@@ -142,6 +143,7 @@ class WispErrors:
 
 
 def draw_wisp_errors(rng: np.random.Generator) -> WispErrors:
+    """The errors of one simulated WISP (bias, scale, axes, noise) drawn for its three chips."""
     return WispErrors(
         acc=draw_errors(ACCELEROMETER, rng, reference=True),
         # the third gyroscope axis sits on a second board at a right angle: it leans more

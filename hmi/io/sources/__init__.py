@@ -23,6 +23,8 @@ from hmi.io.samples import StreamBatch, StreamCounters
 
 
 class Source(Protocol):
+    """What every source offers: open, poll for a :class:`StreamBatch`, counters, finished, close."""
+
     description: str
 
     @property
