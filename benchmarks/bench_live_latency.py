@@ -13,13 +13,14 @@ adds is one system call). Latency: host time from the arrival of the last sample
 block that caused an action (the reader's read) to the action leaving the backend.
 Reported apart: the recogniser's inherent delay (event time minus the end of the gesture,
 sensor clock) - the window it needs to see the gesture, not processing time. Targets
-(issue 6): actions p50 <= 5 ms, p99 <= 20 ms.
+(issue 6): actions p50 <= 5 ms, p99 <= 20 ms; the process <= 10 % of one core (issue 11).
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import multiprocessing
 import os
 import tempfile
@@ -34,6 +35,7 @@ from hmi.app import live_session
 from hmi.feedback.events import EventStream
 from hmi.io.sources import source_for_url
 from hmi.output.dry_run import DryRunOutput
+from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
 from hmi.simulator.head_user import demo_session, demo_system
 from hmi.simulator.pty_port import PseudoTerminalPort
 from hmi.simulator.streamer import RealTimeStreamer
@@ -79,6 +81,13 @@ def main() -> None:
     text += '\n[[bindings]]\ngesture = "shake"\naction = "key"\nkey = "space"\n'
     with open(profile, "w", encoding="utf-8") as fh:
         fh.write(text)
+    # the clinic's calibrations are made before the session (2 s of rig simulation per WISP):
+    # not part of the process load measured below
+    folder = os.path.join(home, "users", "bench", "calibrations")
+    os.makedirs(folder)
+    for sid in range(1, 16):
+        with open(os.path.join(folder, f"wisp-{sid}.json"), "w", encoding="utf-8") as fh:
+            json.dump(calibrate_simulated_wisp(args.seed, sid).to_dict(), fh)
     link = os.path.join(home, "base-station")
     repeats = int(args.seconds // 30) + 1
     hardware = multiprocessing.get_context("spawn").Process(
@@ -89,19 +98,28 @@ def main() -> None:
     events = EventStream()
     backend = TimedOutput(events)
     recognised = []
-    events.add_sink(lambda e: recognised.append(e) if e["kind"] == "recognised" else None)
+    events.add_sink(lambda e: recognised.append(e) if e.kind == "recognised" else None)
+    first = {}
+
+    def first_data(batch, _now):  # the steady state starts with the first sample
+        if batch.blocks and not first:
+            first.update(cpu=time.process_time(), wall=time.monotonic())
+
     cpu0, wall0 = time.process_time(), time.monotonic()
     try:
         live_session.run_live(profile_path=profile, source=source_for_url(link), backend=backend,
-                      user="bench", console=Console(file=io.StringIO()), events=events,
-                      seconds=args.seconds, simulated_seed=args.seed, hotkeys=False, view=False)
+                              user="bench", console=Console(file=io.StringIO()), events=events,
+                              seconds=args.seconds, simulated_seed=args.seed, hotkeys=False,
+                              view=False, sinks=[first_data])
     finally:
         hardware.terminate()
         hardware.join(timeout=3)
-    cpu = (time.process_time() - cpu0) / (time.monotonic() - wall0)
+    cpu1, wall1 = time.process_time(), time.monotonic()
+    cpu = (cpu1 - cpu0) / (wall1 - wall0)
+    steady = (cpu1 - first["cpu"]) / (wall1 - first["wall"])
     _, performances = demo_session(args.seed, repeats=repeats)
     ends = np.array([p.start_s + p.duration_s for p in performances])
-    delays = [e["t_s"] - ends[np.argmin(np.abs(ends - e["t_s"]))] for e in recognised]
+    delays = [e.t_s - ends[np.argmin(np.abs(ends - e.t_s))] for e in recognised]
     lat = np.array(events.latencies_ms)
     mv = np.array(backend.move_ms)
     print(f"15 WISPs, {args.seconds:.0f} s in real time through a pseudo-terminal; "
@@ -113,7 +131,8 @@ def main() -> None:
           f"p99 {np.percentile(mv, 99):.2f} ms")
     print(f"recogniser's inherent delay (event - gesture end, sensor clock): p50 "
           f"{np.median(delays):+.2f} s over {len(delays)} gestures (not processing time)")
-    print(f"the wisp-hmi process (reader thread + pipeline): {cpu * 100:.0f}% of one core")
+    print(f"the wisp-hmi process (reader thread + pipeline): {cpu * 100:.1f}% of one core "
+          f"(start-up included); {steady * 100:.1f}% from the first sample on (target <= 10 %)")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from hmi.recognition.postprocess import GestureEvent
 class Rig:
     def __init__(self, bindings, **settings):
         self.out = io.StringIO()
-        self.events: list[dict] = []
+        self.events: list = []
         safety = {k: settings.pop(k) for k in ("max_hold_s", "max_events_per_s") if k in settings}
         self.safe = SafeOutput(DryRunOutput(self.out), SafetySettings(**safety), self.events.append)
         fatigue = settings.pop("fatigue", None)
@@ -41,7 +41,7 @@ class Rig:
                 if o["op"] in ("key", "button")]
 
     def why(self):
-        return [e["why"] for e in self.events if e["kind"] == "rejected"]
+        return [e.why for e in self.events if e.kind == "rejected"]
 
 
 def test_a_tap_is_pressed_for_min_press_and_released():
@@ -140,8 +140,8 @@ def test_pause_gesture_mode_switch_and_release_on_pause():
     assert rig.engine.mode == "keys" and not rig.safe.held
     rig.gesture(8.0, "flick")
     assert (8.0, "space", True) in rig.keys()
-    releases = [e for e in rig.events if e["kind"] == "safety"]
-    assert [e["why"] for e in releases] == ["mode pointer -> paused", "mode pointer -> keys"]
+    releases = [e for e in rig.events if e.kind == "safety"]
+    assert [e.why for e in releases] == ["mode pointer -> paused", "mode pointer -> keys"]
 
 
 def test_max_hold_and_rate_limit():
@@ -150,7 +150,7 @@ def test_max_hold_and_rate_limit():
     rig.gesture(1.0, "nod")
     rig.engine.advance(3.5)
     assert not rig.safe.held
-    assert any("max_hold_s" in e["why"] for e in rig.events if e["kind"] == "safety")
+    assert any("max_hold_s" in e.why for e in rig.events if e.kind == "safety")
     for i in range(6):
         rig.gesture(10.0 + 0.1 * i, "tilt")
     rig.engine.advance(12.0)

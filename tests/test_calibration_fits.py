@@ -266,3 +266,43 @@ def test_bias_tracker_takes_the_first_rest_when_the_stored_bias_is_stale(rng):
     assert np.abs(bias[-1] - 2060).max() < 0.1
     gated = RestBiasTracker(np.full(3, 2048.0), 2.73)  # a trusted bias: big jumps are motion
     assert np.abs(gated.update(t, counts)[-1] - 2048).max() < 1e-9
+
+
+def _bias_reference(t_s, g, acc, bias0, cpd, s, from_first_rest):
+    """RestBiasTracker, written out sample by sample: the trailing window of each sample."""
+    window = max(3, int(round(s.window_s / np.median(np.diff(t_s)))))
+    x = np.hstack([g, acc])
+    bias, needs, out = np.array(bias0, float), from_first_rest, []
+    for i in range(len(t_s)):
+        if i + 1 >= window:
+            w = x[i + 1 - window:i + 1]
+            m, sd = w[:, :3].mean(0), w.std(0)
+            still = np.all(sd[:3] / cpd < s.still_dps) and np.all(sd[3:] < s.still_acc_mps2)
+            gain = min(1.0, (t_s[i] - t_s[i - 1]) / s.time_constant_s) if i else 0.0
+            if still and needs:
+                bias, needs = m.copy(), False
+            elif still and gain and np.all(np.abs(m - bias) < s.max_offset_dps * cpd):
+                bias = bias + gain * (m - bias)
+        out.append(bias)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("block", [1, 2, 7, 10_000])
+def test_rest_bias_tracker_in_any_block_size_matches_the_sample_by_sample_reference(block):
+    from hmi.calibration.gyroscope import BiasTrackerSettings, RestBiasTracker
+
+    rng = np.random.default_rng(11)
+    n, cpd = 1600, 2.0
+    t = np.arange(n) / 40.0
+    moving = ((t > 8) & (t < 14)) | ((t > 25) & (t < 27))
+    g = rng.normal(0, 0.6, (n, 3)) + np.array([3.0, -2.0, 1.0]) + 0.002 * t[:, None] * cpd
+    g[moving] += 40 * np.sin(t[moving, None] * [1.0, 2.0, 3.0])
+    acc = rng.normal(0, 0.01, (n, 3)) + [0, 0, 9.81]
+    acc[moving] += 0.5
+    settings = BiasTrackerSettings()
+    want = _bias_reference(t, g, acc, [2.0, -1.0, 0.0], cpd, settings, True)
+    tracker = RestBiasTracker([2.0, -1.0, 0.0], cpd, settings, from_first_rest=True)
+    got = np.vstack([tracker.update(t[a:a + block], g[a:a + block], acc[a:a + block])
+                     for a in range(0, n, block)])
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    assert not np.allclose(want[0], want[-1])  # it did follow the bias

@@ -239,3 +239,24 @@ def test_live_angle_stage_neutral_then_recapture(calibration):
     assert turn[(t > 8) & (t < 13)].mean() == pytest.approx(30.0, abs=1.0)
     assert abs(turn[t > 15.5].mean()) < 0.5  # relative to the new neutral
     assert outs[0].site is BodySite.HEAD and outs[0].rates_dps.shape[1] == 3
+
+
+def test_quaternion_helpers_agree_with_scipy():
+    from scipy.spatial.transform import Rotation
+
+    from hmi.fusion import quaternion
+
+    rng = np.random.default_rng(5)
+    a, b = Rotation.random(200, random_state=rng), Rotation.random(200, random_state=rng)
+    qa, qb = quaternion.from_rotation(a), quaternion.from_rotation(b)
+    product = quaternion.to_rotation(quaternion.multiply(qa, qb))
+    assert np.allclose((product.inv() * (a * b)).magnitude(), 0.0, atol=1e-9)
+    assert np.allclose((quaternion.to_rotation(quaternion.conjugate(qa)) * a).magnitude(), 0, atol=1e-9)
+    euler = quaternion.euler_zyx_deg(qa)
+    ok = np.abs(euler[:, 1]) < 85  # away from gimbal lock, where the split is arbitrary
+    np.testing.assert_allclose(euler[ok], a.as_euler("ZYX", degrees=True)[ok], atol=1e-7)
+    pairwise = quaternion.multiply(qa, qb)
+    fixed = [quaternion.multiply(qa[3], qb), quaternion.multiply(qa, qb[7])]
+    assert np.allclose((quaternion.to_rotation(fixed[0]).inv() * (a[3] * b)).magnitude(), 0, atol=1e-9)
+    assert np.allclose((quaternion.to_rotation(fixed[1]).inv() * (a * b[7])).magnitude(), 0, atol=1e-9)
+    assert pairwise.shape == (200, 4)

@@ -108,7 +108,7 @@ def test_a_dropout_during_a_drag_releases_the_button_within_250_ms(tmp_path, mon
     (_, b, down), (t_up, b2, up) = backend.times[:2]
     assert (b, down, b2, up) == ("left", True, "left", False)
     assert 0.2 <= t_up - last_data <= 0.25, t_up - last_data
-    assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
+    assert any(e.kind == "safety" and "dropout" in e.why for e in events.recent)
     assert not built.output.held
 
 
@@ -153,7 +153,7 @@ def test_an_unplugged_base_station_releases_the_drag(tmp_path, monkeypatch):
         port.close()
     assert held.is_set()
     assert [(b, d) for _, b, d in backend.times[:2]] == [("left", True), ("left", False)]
-    assert any(e["kind"] == "safety" and "dropout" in e["why"] for e in events.recent)
+    assert any(e.kind == "safety" and "dropout" in e.why for e in events.recent)
 
 
 def test_sigterm_releases_everything(tmp_path):
@@ -199,7 +199,7 @@ def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch):
                       hotkeys=False, view=False)
     ops, _ = _discrete(out.getvalue().splitlines())
     assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
-    assert any(e["kind"] == "safety" and "crash: RuntimeError" in e["why"] for e in events.recent)
+    assert any(e.kind == "safety" and "crash: RuntimeError" in e.why for e in events.recent)
 
 
 def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path, monkeypatch):
@@ -226,17 +226,17 @@ def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path,
     live_session.run_live(profile_path=str(profile), source=Editing(), backend=DryRunOutput(out),
                   user="r", console=Console(file=io.StringIO()), events=events,
                   simulated_seed=1, hotkeys=False, view=False)
-    refused = [e for e in events.recent if e["kind"] == "rejected" and e.get("what") == "profile reload"]
+    refused = [e for e in events.recent if e.kind == "rejected" and e.what == "profile reload"]
     assert len(refused) == 1
-    assert "line" in refused[0]["why"] and "gain_px_per_deg" in refused[0]["why"]
-    assert "stays in force" in refused[0]["why"]
+    assert "line" in refused[0].why and "gain_px_per_deg" in refused[0].why
+    assert "stays in force" in refused[0].why
     ops, _ = _discrete(out.getvalue().splitlines())
     # nod and tilt click under the first profile (the malformed edit changed nothing), then the
     # valid edit is in force: the circle types 'a' at once, without asking for confirmation
     assert [(o.get("button") or o.get("key"), o["down"]) for o in ops] == [
         ("left", True), ("left", False), ("right", True), ("right", False), ("a", True),
         ("a", False), ("left", True), ("left", False)]
-    assert any(e.get("what") == "profile reloaded" for e in events.recent)
+    assert any(e.what == "profile reloaded" for e in events.recent)
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in bundled.profiles_folder().glob("*.toml")))
@@ -308,11 +308,11 @@ def test_low_battery_releases_and_pauses(tmp_path, monkeypatch):
     (ops, _), events = _fast_run(tmp_path, monkeypatch, DRAG, transform=drain)
     assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
     assert 5.5 < ops[0]["t_s"] <= 7.5 and ops[1]["t_s"] == 8.0  # the nod's drag, let go at 8 s
-    released = [e for e in events.recent if e["kind"] == "safety"]
-    assert released[-1]["what"] == "released button left" and "low battery" in released[-1]["why"]
-    modes = [e for e in events.recent if e["kind"] == "mode"]
-    assert modes[-1]["mode"] == "paused" and "low battery" in modes[-1]["why"]
-    assert "charge it" in modes[-1]["why"]
+    released = [e for e in events.recent if e.kind == "safety"]
+    assert released[-1].what == "released button left" and "low battery" in released[-1].why
+    modes = [e for e in events.recent if e.kind == "mode"]
+    assert modes[-1].mode == "paused" and "low battery" in modes[-1].why
+    assert "charge it" in modes[-1].why
 
 
 def test_radio_losses_do_not_change_what_is_done(tmp_path, monkeypatch):

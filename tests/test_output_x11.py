@@ -104,7 +104,7 @@ def test_pipeline_drives_x11_through_xtest(xvfb, tmp_path, monkeypatch):
     assert got and not any(e.send_event for e in got)  # device events, none synthetic
     presses = [e.detail for e in got if e.type == X.ButtonPress]
     # nod -> left click, tilt -> right click
-    assert presses == [1, 3], (presses, [e for e in events.recent if e["kind"] != "recognised"])
+    assert presses == [1, 3], (presses, [e for e in events.recent if e.kind != "recognised"])
     assert [e.detail for e in got if e.type == X.ButtonRelease] == [1, 3]
     d = __import__("Xlib.display").display.Display(xvfb)
     enter = d.keysym_to_keycode(XK.string_to_keysym("Return"))

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from hmi.actions.keys import parse_combo, strokes_for_text
 from hmi.errors import ActionError
+from hmi.vocabulary import ActionKind, Button, Mode
 
 
 @dataclass(frozen=True)
@@ -16,19 +17,23 @@ class Binding:
 
     index: int
     gesture: str
-    action: str
+    action: ActionKind
     keys: tuple[str, ...] = ()
     """For key, hold and chord: the keys pressed together, in order."""
     text: str = ""
-    button: str = "left"
+    button: Button = Button.LEFT
     scroll_steps: int = 3
-    mode: str = "pointer"
+    mode: Mode = Mode.POINTER
     hold_s: float = 0.5
     min_confidence: float = 0.7
     min_peak_dps: float = 0.0
     cooldown_s: float = 1.0
     confirm: bool = False
     in_mode: str = "any"
+
+    def __post_init__(self) -> None:
+        for name, kind in (("action", ActionKind), ("button", Button), ("mode", Mode)):
+            object.__setattr__(self, name, kind(getattr(self, name)))
 
     @property
     def label(self) -> str:

@@ -16,12 +16,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from hmi.actions.bindings import Binding
+from hmi.actions.events import Event, EventKind
 from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.keys import strokes_for_text
 from hmi.actions.safety import SafeOutput
 from hmi.recognition.postprocess import GestureEvent
-
-MODES = ("pointer", "keys", "paused")
+from hmi.vocabulary import ActionKind, Button, Held, Mode
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class ActionEngine:
     replay acts exactly as the live run did."""
 
     def __init__(self, bindings: list[Binding], settings: EngineSettings, output: SafeOutput,
-                 report: Callable[[dict], None], fatigue: FatigueTracker | None = None,
+                 report: Callable[[Event], None], fatigue: FatigueTracker | None = None,
                  toggles: dict[str, Callable[[float], None]] | None = None):
         self.bindings = bindings
         self.settings = settings
@@ -54,9 +54,9 @@ class ActionEngine:
         self.fatigue = fatigue or FatigueTracker(enabled=False)
         self._toggles = toggles or {}
         """'precision' and 'recenter' actions call these with the stream time."""
-        self.mode = "paused" if settings.start_paused else "pointer"
+        self.mode = Mode.PAUSED if settings.start_paused else Mode.POINTER
         self.waiting_for_neutral = settings.start_paused
-        self._resume_mode = "pointer"
+        self._resume_mode = Mode.POINTER
         self._pending: tuple[Binding, float, float] | None = None
         self._last_fired: dict[int, float] = {}
         self._last_action_s = float("-inf")
@@ -89,29 +89,30 @@ class ActionEngine:
     # modes and safety -------------------------------------------------------------------
     @property
     def pointer_active(self) -> bool:
-        return self.mode == "pointer" and not self.stopped
+        return self.mode is Mode.POINTER and not self.stopped
 
-    def set_mode(self, mode: str, t_s: float, why: str) -> None:
+    def set_mode(self, mode: Mode, t_s: float, why: str) -> None:
+        mode = Mode(mode)
         if mode == self.mode:
             return
         self.release_all(f"mode {self.mode} -> {mode}", t_s)
-        if mode == "paused":
+        if mode == Mode.PAUSED:
             self._resume_mode = self.mode
         self.mode = mode
         self._pending = None
-        self._report({"kind": "mode", "t_s": t_s, "mode": mode, "why": why})
+        self._report(Event(EventKind.MODE, t_s, mode=mode, why=why))
 
     def pause(self, t_s: float, why: str) -> None:
-        self.set_mode("paused", t_s, why)
+        self.set_mode(Mode.PAUSED, t_s, why)
 
     def resume(self, t_s: float, why: str) -> None:
         if self.waiting_for_neutral:
             self._reject(t_s, "resume", "the neutral pose is not captured yet: hold still")
             return
-        self.set_mode(self._resume_mode if self.mode == "paused" else self.mode, t_s, why)
+        self.set_mode(self._resume_mode if self.mode is Mode.PAUSED else self.mode, t_s, why)
 
     def toggle_pause(self, t_s: float, why: str) -> None:
-        (self.resume if self.mode == "paused" else self.pause)(t_s, why)
+        (self.resume if self.mode is Mode.PAUSED else self.pause)(t_s, why)
 
     def neutral_captured(self, t_s: float) -> None:
         if self.waiting_for_neutral:
@@ -124,18 +125,18 @@ class ActionEngine:
 
     def emergency_stop(self, t_s: float, why: str) -> None:
         self.release_all(why, t_s)
-        self.mode, self.stopped = "paused", True
-        self._report({"kind": "mode", "t_s": t_s, "mode": "stopped", "why": why})
+        self.mode, self.stopped = Mode.PAUSED, True
+        self._report(Event(EventKind.MODE, t_s, mode=Mode.STOPPED, why=why))
 
     # gestures ---------------------------------------------------------------------------
     def _reject(self, t_s: float, gesture: str, why: str) -> None:
-        self._report({"kind": "rejected", "t_s": t_s, "gesture": gesture, "why": why})
+        self._report(Event(EventKind.REJECTED, t_s, gesture=gesture, why=why))
 
     def handle(self, event: GestureEvent, peak_dps: float = 0.0) -> None:
         t = event.t_s
         self.advance(t)
-        self._report({"kind": "recognised", "t_s": t, "gesture": event.label,
-                      "confidence": round(event.confidence, 3), "peak_dps": round(peak_dps, 1)})
+        self._report(Event(EventKind.RECOGNISED, t, gesture=event.label,
+                           confidence=round(event.confidence, 3), peak_dps=round(peak_dps, 1)))
         if self.stopped:
             return self._reject(t, event.label, "stopped")
         s = self.settings
@@ -147,7 +148,7 @@ class ActionEngine:
             if event.label == s.confirm_gesture:
                 return self._fire(b, t, confirmed=True)
             self._reject(t, b.gesture, f"{b.label} not confirmed: {event.label} came instead")
-        if self.mode == "paused":
+        if self.mode is Mode.PAUSED:
             return self._reject(t, event.label, "paused" if not self.waiting_for_neutral
                                 else "waiting for the neutral pose")
         b = next((b for b in self.bindings if b.gesture == event.label
@@ -170,59 +171,59 @@ class ActionEngine:
         if b.confirm:
             self._pending = (b, t + s.confirm_window_s, event.confidence)
             self._last_action_s = t
-            self._report({"kind": "confirm", "t_s": t, "gesture": b.gesture, "action": b.label,
-                          "why": f"{s.confirm_gesture} within {s.confirm_window_s:g} s confirms"})
+            self._report(Event(EventKind.CONFIRM, t, gesture=b.gesture, action=b.label,
+                               why=f"{s.confirm_gesture} within {s.confirm_window_s:g} s confirms"))
             return None
         return self._fire(b, t)
 
     def dwell_click(self, t_s: float) -> None:
-        if self.mode != "pointer" or self.stopped:
+        if self.mode is not Mode.POINTER or self.stopped:
             return
-        if self.output.press("button", "left", t_s):
-            self._at(t_s + self.settings.min_press_s, "release", "button", "left")
+        if self.output.press(Held.BUTTON, Button.LEFT, t_s):
+            self._at(t_s + self.settings.min_press_s, "release", Held.BUTTON, Button.LEFT)
             self._last_action_s = t_s
-            self._report({"kind": "action", "t_s": t_s, "gesture": "dwell", "action": "click left"})
+            self._report(Event(EventKind.ACTION, t_s, gesture="dwell", action="click left"))
 
     def _fire(self, b: Binding, t: float, confirmed: bool = False) -> None:
         self._last_fired[b.index] = t
         self._last_action_s = t
         p, r = self.settings.min_press_s, self.settings.min_release_s
         ok = True
-        if b.action in ("key", "chord", "hold"):
-            ok = self._chord(b.keys, t, b.hold_s if b.action == "hold" else p)
-        elif b.action == "text":
+        if b.action in (ActionKind.KEY, ActionKind.CHORD, ActionKind.HOLD):
+            ok = self._chord(b.keys, t, b.hold_s if b.action is ActionKind.HOLD else p)
+        elif b.action is ActionKind.TEXT:
             ok = self._text(b.text, t, p, r)
-        elif b.action in ("click", "double_click"):
-            ok = self.output.press("button", b.button, t)
+        elif b.action in (ActionKind.CLICK, ActionKind.DOUBLE_CLICK):
+            ok = self.output.press(Held.BUTTON, b.button, t)
             if ok:
-                self._at(t + p, "release", "button", b.button)
-                if b.action == "double_click":
-                    self._at(t + p + r, "press", "button", b.button)
-                    self._at(t + 2 * p + r, "release", "button", b.button)
-        elif b.action == "drag_toggle":
-            if self.output.is_held("button", b.button):
-                self.output.release("button", b.button, t)
+                self._at(t + p, "release", Held.BUTTON, b.button)
+                if b.action is ActionKind.DOUBLE_CLICK:
+                    self._at(t + p + r, "press", Held.BUTTON, b.button)
+                    self._at(t + 2 * p + r, "release", Held.BUTTON, b.button)
+        elif b.action is ActionKind.DRAG_TOGGLE:
+            if self.output.is_held(Held.BUTTON, b.button):
+                self.output.release(Held.BUTTON, b.button, t)
             else:
-                ok = self.output.press("button", b.button, t)
-        elif b.action == "scroll":
+                ok = self.output.press(Held.BUTTON, b.button, t)
+        elif b.action is ActionKind.SCROLL:
             ok = self.output.scroll(b.scroll_steps, t)
-        elif b.action == "mode":
+        elif b.action is ActionKind.MODE:
             self.set_mode(b.mode, t, f"{b.gesture} (binding)")
-        elif b.action == "pause":
+        elif b.action is ActionKind.PAUSE:
             self.toggle_pause(t, f"{b.gesture} (binding)")
         elif b.action in self._toggles:
             self._toggles[b.action](t)
         if ok:
-            self._report({"kind": "action", "t_s": t, "gesture": b.gesture, "action": b.label,
-                          **({"confirmed": True} if confirmed else {})})
+            self._report(Event(EventKind.ACTION, t, gesture=b.gesture, action=b.label,
+                               confirmed=True if confirmed else None))
 
     def _chord(self, keys: tuple[str, ...], t: float, held_s: float) -> bool:
-        if not self.output.press("key", keys[0], t):
+        if not self.output.press(Held.KEY, keys[0], t):
             return False
         for k in keys[1:]:
-            self.output.press("key", k, t, counted=False)
+            self.output.press(Held.KEY, k, t, counted=False)
         for k in reversed(keys):
-            self._at(t + held_s, "release", "key", k)
+            self._at(t + held_s, "release", Held.KEY, k)
         return True
 
     def _text(self, text: str, t: float, p: float, r: float) -> bool:
@@ -235,8 +236,8 @@ class ActionEngine:
                 first = False
             else:
                 for k in keys:
-                    self._at(t, "press", "key", k)
+                    self._at(t, "press", Held.KEY, k)
                 for k in reversed(keys):
-                    self._at(t + p, "release", "key", k)
+                    self._at(t + p, "release", Held.KEY, k)
             t += p + r
         return True

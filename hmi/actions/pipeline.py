@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hmi.actions.engine import ActionEngine
+from hmi.actions.events import Event, EventKind
 from hmi.actions.pointer import PointerControl
 from hmi.calibration.apply import StreamCalibrator
 from hmi.fusion.body import AngleStage
@@ -64,7 +65,7 @@ class LivePipeline:
     def __init__(self, *, settings: PipelineSettings, calibrator: StreamCalibrator,
                  fusion: FusionStage, angles: AngleStage, recognizer: StreamRecognizer | None,
                  pointer: PointerControl | None, engine: ActionEngine,
-                 report: Callable[[dict], None], mark: Callable[[float], None] = lambda _h: None,
+                 report: Callable[[Event], None], mark: Callable[[float], None] = lambda _h: None,
                  clock: Callable[[], float] = time.monotonic):
         self.settings = settings
         self.calibrator, self.fusion, self.angles = calibrator, fusion, angles
@@ -103,8 +104,8 @@ class LivePipeline:
             self._last_t[sid] = float(block.t_s[-1])
             if sid in self._dropped_out:
                 self._dropped_out.discard(sid)
-                self._report({"kind": "safety", "t_s": float(block.t_s[0]),
-                              "what": f"sensor {sid} is back", "why": "data again"})
+                self._report(Event(EventKind.SAFETY, float(block.t_s[0]),
+                                   what=f"sensor {sid} is back", why="data again"))
             self._battery(block)
             self._block(block)
         self._mark(float("nan"))
@@ -188,7 +189,7 @@ class LivePipeline:
             return
         self._dropped_out.add(sid)
         self.engine.release_all(f"dropout: {why}", self.engine.now_s)
-        self._report({"kind": "safety", "t_s": self.engine.now_s, "what": "dropout", "why": why})
+        self._report(Event(EventKind.SAFETY, self.engine.now_s, what="dropout", why=why))
 
     def tick(self) -> None:
         """Host-time watchdog, called whenever the loop wakes (with or without data)."""

@@ -15,6 +15,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from hmi.actions.events import Event, EventKind
 from hmi.output.backend import OutputBackend
 
 
@@ -33,7 +34,7 @@ class SafeOutput:
     ``max_events_per_s`` are enforced."""
 
     def __init__(self, backend: OutputBackend, settings: SafetySettings,
-                 report: Callable[[dict], None]):
+                 report: Callable[[Event], None]):
         self.backend = backend
         self.settings = settings
         self._report = report
@@ -45,8 +46,8 @@ class SafeOutput:
         while self._recent and self._recent[0] <= t_s - 1.0:
             self._recent.popleft()
         if len(self._recent) >= self.settings.max_events_per_s:
-            self._report({"kind": "rejected", "t_s": t_s, "what": what,
-                          "why": f"rate limit ({self.settings.max_events_per_s:g} per second)"})
+            self._report(Event(EventKind.REJECTED, t_s, what=what,
+                               why=f"rate limit ({self.settings.max_events_per_s:g} per second)"))
             return False
         self._recent.append(t_s)
         return True
@@ -96,8 +97,8 @@ class SafeOutput:
         except Exception as exc:  # noqa: BLE001
             first_error = first_error or exc
         if released:
-            self._report({"kind": "safety", "t_s": t_s, "what": "released " + ", ".join(released),
-                          "why": reason})
+            self._report(Event(EventKind.SAFETY, t_s, what="released " + ", ".join(released),
+                               why=reason))
         if first_error is not None:
             raise first_error
         return released
@@ -107,8 +108,8 @@ class SafeOutput:
         for (kind, name), since in list(self.held.items()):
             if t_s - since > self.settings.max_hold_s:
                 self.release(kind, name, t_s)
-                self._report({"kind": "safety", "t_s": t_s, "what": f"released {kind} {name}",
-                              "why": f"held longer than max_hold_s ({self.settings.max_hold_s:g} s)"})
+                self._report(Event(EventKind.SAFETY, t_s, what=f"released {kind} {name}",
+                                   why=f"held longer than max_hold_s ({self.settings.max_hold_s:g} s)"))
 
     def close(self, reason: str, t_s: float) -> None:
         try:

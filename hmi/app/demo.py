@@ -23,7 +23,7 @@ def run_demo_live(*, seconds: float | None, n_wisps: int, seed: int, output_name
     from hmi.output.dry_run import DryRunOutput
 
     events = EventStream([lambda e: console.print(describe(e), markup=False, highlight=False)
-                          if e["kind"] != "status" else None])
+                          if e.kind != "status" else None])
     actions = open(actions_path, "w", encoding="utf-8") if actions_path else None
     try:  # dry-run: on the console without the moves; to --actions with them
         backend = DryRunOutput(actions or _Echo(console), moves=actions is not None) \

@@ -20,6 +20,7 @@ from rich.console import Console
 from hmi import bundled
 from hmi.actions.bindings import bindings_from_profile
 from hmi.actions.engine import ActionEngine, EngineSettings
+from hmi.actions.events import Event, EventKind
 from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
@@ -196,7 +197,7 @@ def status_line(built: Built, events: EventStream) -> str:
                      + (" frozen" if pointer.frozen else ""))
     held = ", ".join(f"{k} {n}" for k, n in built.output.held) or "nothing"
     parts.append(f"held: {held}")
-    for kind in ("action", "rejected"):
+    for kind in (EventKind.ACTION, EventKind.REJECTED):
         last = events.last(kind)
         if last:
             parts.append(describe(last).strip())
@@ -301,8 +302,8 @@ class LiveSession:
                         simulated_seed=self.simulated_seed,
                         stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
         except HmiError as exc:
-            self.events({"kind": "rejected", "t_s": t, "what": "profile reload",
-                         "why": f"{exc}; the running profile stays in force"})
+            self.events(Event(EventKind.REJECTED, t, what="profile reload",
+                              why=f"{exc}; the running profile stays in force"))
             return
         old.pipeline.engine.release_all("profile reload", t)
         if keep:  # same sensors: the neutral pose and the mode carry over (new ones need both)
@@ -310,8 +311,7 @@ class LiveSession:
             if not new.pipeline.engine.waiting_for_neutral:
                 new.pipeline.engine.mode = old.pipeline.engine.mode
         self.built, self.profile = new, profile
-        self.events({"kind": "status", "t_s": t, "what": "profile reloaded",
-                     "why": self.profile_path})
+        self.events(Event(EventKind.STATUS, t, what="profile reloaded", why=self.profile_path))
 
 
 def run_live(*, profile_path: str, source: Source, backend, user: str, console: Console,

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.interpolate import CubicSpline
 from scipy.optimize import least_squares
 from scipy.signal import correlate, savgol_filter
@@ -227,6 +228,12 @@ class BiasTrackerSettings:
     bias (a bias wanders by that much only over minutes)."""
 
 
+_FEW = 8
+"""Blocks up to this many samples update running sums (live); longer ones are computed whole."""
+_RESUM_EVERY = 2000
+"""Running sums are computed afresh this often (calls), so that rounding cannot build up."""
+
+
 class RestBiasTracker:
     """Follows the gyroscope bias during use: while the sensor is still (every axis'
     deviation over the last window below ``still_dps``, the accelerometer's below
@@ -245,6 +252,7 @@ class RestBiasTracker:
         self._needs_rest = from_first_rest
         self._history_t = np.empty(0)
         self._history = np.empty((0, 3))
+        self._sums: list | None = None
 
     def update(self, t_s: np.ndarray, gyro_counts: np.ndarray,
                acc_mps2: np.ndarray | None = None) -> np.ndarray:
@@ -253,43 +261,82 @@ class RestBiasTracker:
         t_s = np.asarray(t_s, dtype=float)
         g = np.asarray(gyro_counts, dtype=float)
         if acc_mps2 is not None:
-            g = np.hstack([g, np.asarray(acc_mps2, dtype=float)])
+            g = np.concatenate([g, np.asarray(acc_mps2, dtype=float)], axis=1)
         n = len(t_s)
         if n == 0:
             return np.empty((0, 3))
-        rate = 1.0 / np.median(np.diff(t_s)) if n > 1 else 40.0
+        d = np.diff(t_s)
+        rate = 40.0 if n == 1 else 1.0 / (d[0] if n == 2 else float(np.median(d)))
         window = max(3, int(round(self.settings.window_s * rate)))
-        if self._history.shape[1] != g.shape[1]:
-            self._history = np.empty((0, g.shape[1]))
+        k = g.shape[1]
+        if self._history.shape[1] != k:
+            self._history = np.empty((0, k))
             self._history_t = np.empty(0)
-        all_t = np.concatenate([self._history_t, t_s])
-        all_g = np.vstack([self._history, g])
         h = len(self._history_t)
-        # trailing-window mean and deviation at every new sample, by cumulative sums
-        k = all_g.shape[1]
-        c1 = np.vstack([np.zeros((1, k)), np.cumsum(all_g, axis=0)])
-        c2 = np.vstack([np.zeros((1, k)), np.cumsum(all_g**2, axis=0)])
-        end = np.arange(h + 1, h + n + 1)
-        start = np.maximum(end - window, 0)
-        count = (end - start)[:, None]
-        mean = (c1[end] - c1[start]) / count
-        sd = np.sqrt(np.maximum((c2[end] - c2[start]) / count - mean**2, 0.0))
-        full = (end - start) == window
-        still = full & np.all(sd[:, :3] / self._counts_per_dps < self.settings.still_dps, axis=1)
-        if k > 3:
-            still &= np.all(sd[:, 3:] < self.settings.still_acc_mps2, axis=1)
-        dt = np.diff(all_t)[h - 1:] if h else np.concatenate([[0.0], np.diff(t_s)])
+        all_g = np.concatenate([self._history, g]) if h else g
+        if n <= _FEW and h == window - 1:
+            mean, still = self._few(g, window)
+        else:
+            mean, still = self._many(all_g, h, n, window)
+        dt = np.concatenate([[t_s[0] - self._history_t[-1] if h else 0.0], d])
         gain = np.where(still, np.minimum(1.0, dt / self.settings.time_constant_s), 0.0)
         out = np.empty((n, 3))
         bias = self.bias_counts
         max_offset = self.settings.max_offset_dps * self._counts_per_dps
-        for i in range(n):
-            if self._needs_rest and still[i]:
-                bias, self._needs_rest = mean[i, :3].copy(), False
-            elif gain[i] and np.all(np.abs(mean[i, :3] - bias) < max_offset):
-                bias = bias + gain[i] * (mean[i, :3] - bias)
+        at = 0
+        for i in np.flatnonzero(still).tolist():
+            out[at:i] = bias
+            if self._needs_rest:
+                bias, self._needs_rest = mean[i].copy(), False
+            elif gain[i] and np.all(np.abs(mean[i] - bias) < max_offset):
+                bias = bias + gain[i] * (mean[i] - bias)
             out[i] = bias
+            at = i + 1
+        out[at:] = bias
         self.bias_counts = bias
         keep = max(window - 1, 0)
+        all_t = np.concatenate([self._history_t, t_s]) if h else t_s
         self._history_t, self._history = all_t[-keep:], all_g[-keep:]
+        self._sums = None if n > _FEW or h != window - 1 else self._sums
         return out
+
+    def _still(self, sd: np.ndarray) -> np.ndarray:
+        ok = np.all(sd[..., :3] < self.settings.still_dps * self._counts_per_dps, axis=-1)
+        if sd.shape[-1] > 3:
+            ok &= np.all(sd[..., 3:] < self.settings.still_acc_mps2, axis=-1)
+        return ok
+
+    def _many(self, all_g: np.ndarray, h: int, n: int, window: int):
+        """Every new sample's trailing window at once (a recording, or the stream's start)."""
+        n_short = min(n, max(0, window - 1 - h))
+        still = np.zeros(n, dtype=bool)
+        mean = np.zeros((n, 3))
+        if n_short < n:
+            windows = sliding_window_view(all_g, window, axis=0)[h + n_short - window + 1:]
+            mean[n_short:] = windows[:, :3].mean(axis=-1)
+            still[n_short:] = self._still(windows.std(axis=-1))
+        return mean, still
+
+    def _few(self, g: np.ndarray, window: int):
+        """A few new samples (a live block) against running sums over the kept history: the
+        same windows as :meth:`_many` without touching the whole history each time. The sums
+        are of samples minus a reference (the first one), so that they do not lose digits."""
+        history = self._history
+        if self._sums is None or self._sums[3] != window or self._sums[4] >= _RESUM_EVERY:
+            ref = history[0].copy()
+            r = history - ref
+            self._sums = [ref, r.sum(axis=0), (r * r).sum(axis=0), window, 0]
+        ref, s1, s2, _, calls = self._sums
+        mean = np.empty((len(g), 3))
+        sd = np.empty((len(g), g.shape[1]))
+        kept = len(history)
+        for i, row in enumerate(g):
+            r = row - ref
+            m = (s1 + r) / window
+            sd[i] = np.sqrt(np.maximum((s2 + r * r) / window - m * m, 0.0))
+            mean[i] = m[:3] + ref[:3]
+            out = (history[i] if i < kept else g[i - kept]) - ref  # leaves the window
+            s1 = s1 + r - out
+            s2 = s2 + r * r - out * out
+        self._sums = [ref, s1, s2, window, calls + 1]
+        return mean, self._still(sd)

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from hmi.errors import HmiError
+from hmi.fusion import quaternion
 
 
 class BodySite(Enum):
@@ -127,6 +128,10 @@ class AnatomicalAngles:
     def __init__(self, alignment: SegmentAlignment):
         self.alignment = alignment
         self._neutral: Rotation | None = None
+        self._to_sensor = quaternion.from_rotation(
+            Rotation.from_matrix(alignment.segment_to_sensor))[0]
+        self._to_neutral: np.ndarray | None = None
+        """(4, 4): sensor quaternion -> the segment's rotation from its neutral pose."""
 
     @property
     def names(self) -> tuple[str, str, str]:
@@ -134,8 +139,11 @@ class AnatomicalAngles:
 
     def segment_rotation(self, q_wxyz: np.ndarray) -> Rotation:
         """Segment to earth."""
-        sensor = Rotation.from_quat(np.asarray(q_wxyz)[:, [1, 2, 3, 0]])
-        return sensor * Rotation.from_matrix(self.alignment.segment_to_sensor)
+        return quaternion.to_rotation(self.segment_q_wxyz(q_wxyz))
+
+    def segment_q_wxyz(self, q_wxyz: np.ndarray) -> np.ndarray:
+        """(n, 4) segment to earth, (w, x, y, z)."""
+        return quaternion.multiply(np.asarray(q_wxyz), self._to_sensor)
 
     @property
     def has_neutral(self) -> bool:
@@ -144,13 +152,14 @@ class AnatomicalAngles:
     def capture_neutral(self, q_wxyz: np.ndarray) -> None:
         """The neutral pose: the mean orientation of the given samples (a still hold)."""
         self._neutral = self.segment_rotation(q_wxyz).mean()
+        neutral_inv = quaternion.conjugate(quaternion.from_rotation(self._neutral)[0])
+        self._to_neutral = quaternion.left_matrix(neutral_inv) @ quaternion.right_matrix(self._to_sensor)
 
     def angles_deg(self, q_wxyz: np.ndarray) -> np.ndarray:
         """(n, 3) angles about Z, Y, X (names in ``names``), degrees."""
         if self._neutral is None:
             raise HmiError("no neutral pose yet: hold the neutral pose and capture it first")
-        relative = self._neutral.inv() * self.segment_rotation(q_wxyz)
-        return np.degrees(relative.as_euler("ZYX"))
+        return quaternion.euler_zyx_deg(np.asarray(q_wxyz) @ self._to_neutral.T)
 
     def rates_dps(self, gyro_dps: np.ndarray) -> np.ndarray:
         """(n, 3) angular rate in the segment frame (X, Y, Z), deg/s."""

@@ -25,10 +25,12 @@ from scipy.spatial.transform import Rotation
 from vqf import VQF
 
 from hmi.calibration.apply import CalibratedBlock
+from hmi.fusion import quaternion
 from hmi.io import parts
 
 # ENU -> NWU: north is ENU's +Y, west is ENU's -X
 ENU_TO_NWU = Rotation.from_matrix([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+_ENU_TO_NWU_LEFT = quaternion.left_matrix(quaternion.from_rotation(ENU_TO_NWU)[0])
 
 FLAG_NAN_DROPPED = 1
 FLAG_STALLED = 2
@@ -71,13 +73,12 @@ class OrientationBlock:
 
     @property
     def rotation(self) -> Rotation:
-        return Rotation.from_quat(self.q_wxyz[:, [1, 2, 3, 0]])
+        return quaternion.to_rotation(self.q_wxyz)
 
 
 def to_wxyz(rotation: Rotation) -> np.ndarray:
     """A scipy rotation as quaternions in (w, x, y, z) order."""
-    q = rotation.as_quat()
-    return np.column_stack([q[:, 3], q[:, :3]])
+    return quaternion.from_rotation(rotation)
 
 
 class OrientationEstimator:
@@ -96,16 +97,20 @@ class OrientationEstimator:
     def update(self, block: CalibratedBlock) -> OrientationBlock:
         s = self.settings
         use_mag = s.use_magnetometer and block.mag_norm is not None
-        columns = [block.gyro_dps, block.acc_mps2] + ([block.mag_norm] if use_mag else [])
-        finite = np.all(np.isfinite(np.hstack(columns)), axis=1)
-        keep = np.flatnonzero(finite)
-        gyro = np.ascontiguousarray(np.radians(block.gyro_dps[keep]))
-        acc = np.ascontiguousarray(block.acc_mps2[keep])
-        flags = np.zeros(len(keep), dtype=np.uint8)
-        if len(keep) < len(finite):
-            flags[:] |= FLAG_NAN_DROPPED  # the block lost samples
-        if len(keep) == 0:
+        values = np.concatenate([block.gyro_dps, block.acc_mps2] + ([block.mag_norm] if use_mag else []),
+                                axis=1)
+        finite = np.isfinite(values).all(axis=1)
+        whole = bool(finite.all())
+        keep = slice(None) if whole else np.flatnonzero(finite)
+        gyro_dps, acc = block.gyro_dps[keep], block.acc_mps2[keep]
+        n = len(gyro_dps)
+        if n == 0:
             return self._empty(block)
+        flags = np.zeros(n, dtype=np.uint8)
+        if not whole:
+            flags[:] |= FLAG_NAN_DROPPED  # the block lost samples
+        gyro = np.ascontiguousarray(np.radians(gyro_dps))
+        acc = np.ascontiguousarray(acc)
         if use_mag:
             out = self._vqf.updateBatch(gyro, acc, np.ascontiguousarray(block.mag_norm[keep]))
             q = out["quat9D"]
@@ -114,22 +119,26 @@ class OrientationEstimator:
             out = self._vqf.updateBatch(gyro, acc)
             q = out["quat6D"]
         flags[out["restDetected"].astype(bool)] |= FLAG_REST
-        flags[np.any(np.abs(block.gyro_dps[keep]) > s.saturation_dps, axis=1)] |= FLAG_GYRO_SATURATED
-        flags[self._stalled(np.hstack([block.acc_mps2[keep], block.gyro_dps[keep]]))] |= FLAG_STALLED
-        rotation = ENU_TO_NWU * Rotation.from_quat(q[:, [1, 2, 3, 0]])
+        flags[(np.abs(gyro_dps) > s.saturation_dps).any(axis=1)] |= FLAG_GYRO_SATURATED
+        flags[self._stalled(values[keep, :6])] |= FLAG_STALLED
+        # VQF gives (w, x, y, z) in East-North-Up; turned to North-West-Up
+        q_nwu = q @ _ENU_TO_NWU_LEFT.T
         return OrientationBlock(
             sensor_id=block.sensor_id, t_s=block.t_s[keep], host_t_s=block.host_t_s[keep],
-            q_wxyz=to_wxyz(rotation), gyro_dps=np.degrees(gyro - out["bias"]), flags=flags)
+            q_wxyz=q_nwu, gyro_dps=np.degrees(gyro - out["bias"]), flags=flags)
 
     def _stalled(self, values: np.ndarray) -> np.ndarray:
         """A real sensor always shows noise; identical readings for stall_s mean it froze."""
         limit = int(self.settings.stall_s * self.settings.sample_rate_hz)
+        same = np.empty(len(values), dtype=bool)
+        same[0] = self._last_raw is not None and bool((values[0] == self._last_raw).all())
+        same[1:] = (values[1:] == values[:-1]).all(axis=1)
         out = np.zeros(len(values), dtype=bool)
-        for i, row in enumerate(values):
-            same = self._last_raw is not None and np.array_equal(row, self._last_raw)
-            self._same_since = self._same_since + 1 if same else 0
-            self._last_raw = row
-            out[i] = self._same_since >= limit
+        run = self._same_since
+        for i, s in enumerate(same.tolist()):
+            run = run + 1 if s else 0
+            out[i] = run >= limit
+        self._same_since, self._last_raw = run, values[-1].copy()
         return out
 
     def _empty(self, block: CalibratedBlock) -> OrientationBlock:

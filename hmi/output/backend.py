@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-BUTTONS = ("left", "right", "middle")
+from hmi.vocabulary import Button
+
+BUTTONS = tuple(b.value for b in Button)
 DEFAULT_SCREEN_PX = (1920, 1080)
 
 

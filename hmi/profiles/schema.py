@@ -13,13 +13,13 @@ from dataclasses import dataclass
 from typing import Any
 
 from hmi.errors import HmiError
+from hmi.vocabulary import SELECTABLE_MODES, ActionKind, Button
 
 SCHEMA_VERSION = 1
 SITES = ("head", "shoulder", "wrist", "forearm", "upper_arm", "foot", "sensor")
-ACTIONS = ("key", "hold", "chord", "text", "click", "double_click", "drag_toggle", "scroll",
-           "mode", "pause", "precision", "recenter")
-BUTTONS = ("left", "right", "middle")
-MODES = ("pointer", "keys", "paused")
+ACTIONS = tuple(a.value for a in ActionKind)
+BUTTONS = tuple(b.value for b in Button)
+MODES = tuple(m.value for m in SELECTABLE_MODES)
 
 
 class ProfileError(HmiError):
