@@ -31,7 +31,7 @@ class Rig:
                                    self.safe, self.events.append, fatigue)
 
     def gesture(self, t, label, confidence=0.9, peak=100.0):
-        self.engine.handle(GestureEvent(t, label, confidence), peak)
+        self.engine.handle(GestureEvent(t, label, confidence, peak))
 
     def ops(self):
         return [json.loads(line) for line in self.out.getvalue().splitlines()]

@@ -132,8 +132,9 @@ class ActionEngine:
     def _reject(self, t_s: float, gesture: str, why: str) -> None:
         self._report(Event(EventKind.REJECTED, t_s, gesture=gesture, why=why))
 
-    def handle(self, event: GestureEvent, peak_dps: float = 0.0) -> None:
-        t = event.t_s
+    def handle(self, event: GestureEvent) -> None:
+        """Act on a recognised gesture (or say why not), at its stream time."""
+        t, peak_dps = event.t_s, event.peak_dps
         self.advance(t)
         self._report(Event(EventKind.RECOGNISED, t, gesture=event.label,
                            confidence=round(event.confidence, 3), peak_dps=round(peak_dps, 1)))

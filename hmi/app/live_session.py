@@ -22,7 +22,6 @@ from hmi.actions.bindings import bindings_from_profile
 from hmi.actions.engine import ActionEngine, EngineSettings
 from hmi.actions.events import Event, EventKind
 from hmi.actions.fatigue import FatigueTracker
-from hmi.actions.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
 from hmi.actions.safety import SafeOutput, SafetySettings
 from hmi.app.data_home import user_paths
@@ -30,6 +29,7 @@ from hmi.app.streaming import stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
 from hmi.io.sources import Source
+from hmi.live.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.profiles import schema
 
 _POLL_S = 0.02

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 REST = "rest"
+PEAK_S = 2.0
+"""How far back a gesture's peak angular rate is looked for."""
 
 
 @dataclass(frozen=True)
@@ -31,11 +33,15 @@ class Decision:
 
 @dataclass(frozen=True)
 class GestureEvent:
-    """A recognised gesture: its label, confidence and stream time."""
+    """A recognised gesture: its label, confidence, stream time, and the peak angular rate
+    of the movement (what the action engine's amplitude thresholds and fatigue read)."""
 
     t_s: float
     label: str
     confidence: float
+    peak_dps: float = 0.0
+    """Peak |angular rate| over the ``PEAK_S`` before ``t_s``, deg/s (0 when the model
+    has no gyroscope channel)."""
 
 
 class ConfidenceThreshold:

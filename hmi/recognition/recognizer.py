@@ -8,11 +8,13 @@ per-window probabilities into gesture events.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from hmi.recognition.features import RecognitionError, resample, select_channels, window_features
 from hmi.recognition.onnx_model import GestureModel
-from hmi.recognition.postprocess import GestureEvent, PostProcessor
+from hmi.recognition.postprocess import PEAK_S, REST, GestureEvent, PostProcessor
 
 
 class StreamRecognizer:
@@ -33,6 +35,25 @@ class StreamRecognizer:
         self.probabilities: list[np.ndarray] = []
         self.recent: list[tuple[float, np.ndarray]] = []
         self._keep = keep_history
+        names = [model.spec.channels[i] for i in range(len(self._columns))]
+        self._gyro = [i for i, name in enumerate(names) if name.startswith("gyro_") and name.endswith("_dps")]
+        self._rest = model.labels.index(REST) if REST in model.labels else None
+
+    @property
+    def rest_probabilities(self) -> list[tuple[float, float]]:
+        """``(t_s, p_rest)`` of each window of the last :meth:`process` call (1.0 when the
+        model has no rest class): what the pointer's gesture freeze reads."""
+        if self._rest is None:
+            return [(t, 1.0) for t, _ in self.recent]
+        return [(t, float(p[self._rest])) for t, p in self.recent]
+
+    def _peak_dps(self, t_s: float) -> float:
+        if not self._gyro:
+            return 0.0
+        sel = (self._t >= t_s - PEAK_S - 1e-9) & (self._t <= t_s + 1e-9)
+        if not sel.any():
+            return 0.0
+        return float(np.linalg.norm(self._x[sel][:, self._gyro], axis=1).max())
 
     def process(self, t_s: np.ndarray, x: np.ndarray) -> list[GestureEvent]:
         """Feed samples (t_s increasing; x with the stream's channels); returns new events."""
@@ -79,7 +100,7 @@ class StreamRecognizer:
                 self.probabilities.append(p)
             event = self.post(end, p)
             if event is not None:
-                events.append(event)
+                events.append(dataclasses.replace(event, peak_dps=self._peak_dps(event.t_s)))
         return events
 
 

@@ -3,7 +3,7 @@
     samples -> calibration -> fusion -> angles -> recogniser -> action engine -> safe output
                                             \\-> pointer ------------------/
 
-Built by the composition root (hmi/live.py) with every stage passed in; the only
+Built by the composition root (hmi/app/live_session.py) with every stage passed in; the only
 concurrency is the reader's worker at the input edge. Within a block, pointer samples and
 gesture events are taken in stream-time order, so a replay of a recording gives exactly
 the actions the live run gave. Watchdogs: a sensor that the profile uses sends nothing for
@@ -14,7 +14,6 @@ everything held is released. A battery below ``low_battery_v``: released and pau
 from __future__ import annotations
 
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,7 +26,7 @@ from hmi.calibration.apply import StreamCalibrator
 from hmi.fusion.body import AngleStage
 from hmi.fusion.orientation import FusionStage
 from hmi.io.samples import StreamBatch
-from hmi.recognition.postprocess import REST
+from hmi.live.freeze import FreezeSettings, GestureFreeze
 from hmi.recognition.recognizer import StreamRecognizer
 
 RECOGNISER_CHANNELS = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2",
@@ -45,16 +44,8 @@ class PipelineSettings:
     sensors: tuple[int, ...]
     dropout_s: float = 0.2
     low_battery_v: float = 3.45
-    freeze_probability: float = 0.35
-    """The pointer stops while the recogniser gives a gesture at least this probability."""
-    rewind_s: float = 1.0
-    """On a gesture, the pointer goes back to where it was this long before the first
-    window that saw the gesture coming."""
     freeze_during_gestures: bool = True
-    max_freeze_s: float = 2.5
-    settle_s: float = 0.8
-    """After a gesture fires, the pointer stays still this long: the rest of the gesture
-    (detection comes before its end) must not drag a click that is being held."""
+    freeze: FreezeSettings = FreezeSettings()
 
 
 class LivePipeline:
@@ -75,10 +66,7 @@ class LivePipeline:
         self._last_t: dict[int, float] = {}
         self._dropped_out: set[int] = set()
         self._low_battery = False
-        self._peaks: deque[tuple[float, float]] = deque(maxlen=200)
-        self._activity_since: float | None = None
-        self._after_event = False
-        self._settle_until = float("-inf")
+        self.freeze = GestureFreeze(settings.freeze)
 
     @property
     def watched(self) -> set[int]:
@@ -129,9 +117,8 @@ class LivePipeline:
         sid, s = block.sensor_id, self.settings
         events = []
         if sid == s.model_sensor and self.recognizer is not None:
-            self._peaks.extend(zip(cal.t_s, np.linalg.norm(cal.gyro_dps, axis=1)))
             events = self.recognizer.process(cal.t_s, np.hstack([cal.acc_mps2, cal.gyro_dps]))
-            self._update_activity()
+            self.freeze.windows(self.recognizer.rest_probabilities)
         if angles is not None and self.engine.waiting_for_neutral:
             self.engine.neutral_captured(float(angles.t_s[0]))
         if sid == s.pointer_sensor and angles is not None and self.pointer is not None:
@@ -141,23 +128,9 @@ class LivePipeline:
                 self._event(event)
             self.engine.advance(float(block.t_s[-1]))
 
-    def _update_activity(self) -> None:
-        """Freeze the pointer while the recogniser sees a gesture coming. After a gesture
-        fired, the windows still hold it for a while: no freeze until they are clear; and
-        a freeze that no gesture ends is let go after ``max_freeze_s``."""
-        rest = self.recognizer.model.labels.index(REST)
-        for t, p in self.recognizer.recent:
-            busy = 1.0 - float(p[rest]) >= self.settings.freeze_probability
-            if not busy:
-                self._activity_since, self._after_event = None, False
-            elif self._activity_since is None and not self._after_event:
-                self._activity_since = t
-            if self._activity_since is not None and t - self._activity_since > self.settings.max_freeze_s:
-                self._activity_since, self._after_event = None, True
-
     def _set_frozen(self, t_s: float) -> None:
         if self.pointer is not None and self.settings.freeze_during_gestures:
-            self.pointer.frozen = self._activity_since is not None or t_s < self._settle_until
+            self.pointer.frozen = self.freeze.frozen(t_s)
 
     def _pointer(self, angles, events) -> None:
         pending = sorted(events, key=lambda e: e.t_s)
@@ -176,13 +149,9 @@ class LivePipeline:
 
     def _event(self, event) -> None:
         if self.pointer is not None and self.settings.freeze_during_gestures:
-            since = self._activity_since if self._activity_since is not None else event.t_s
-            dx, dy = self.pointer.rewind_to(since - self.settings.rewind_s)
+            dx, dy = self.pointer.rewind_to(self.freeze.fired(event.t_s))
             self.engine.output.move(dx, dy, event.t_s)
-            self._activity_since, self._after_event = None, True
-            self._settle_until = event.t_s + self.settings.settle_s
-        peak = max((p for t, p in self._peaks if event.t_s - 2.0 <= t <= event.t_s), default=0.0)
-        self.engine.handle(event, float(peak))
+        self.engine.handle(event)
 
     def _dropout(self, sid: int, why: str) -> None:
         if sid in self._dropped_out:
