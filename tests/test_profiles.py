@@ -79,3 +79,115 @@ def test_show_and_diff(tmp_path, capsys):
 def test_missing_profile(capsys):
     with pytest.raises(ProfileError, match="no profile at"):
         load("/nonexistent/p.toml")
+
+
+def test_the_documented_field_tables_are_the_schema():
+    import re
+
+    from hmi.profiles.schema import markdown_tables
+
+    text = (Path(__file__).parent.parent / "docs" / "profiles.md").read_text(encoding="utf-8")
+    block = re.search(r"<!-- fields -->\n(.*)<!-- /fields -->", text, re.S)
+    assert block and block.group(1) == markdown_tables(), \
+        "docs/profiles.md's field tables are stale: paste hmi.profiles.schema.markdown_tables()"
+
+
+def test_every_setting_has_one_default_the_stages_start_from():
+    import dataclasses
+
+    from hmi.actions.bindings import Binding
+    from hmi.actions.engine import EngineSettings
+    from hmi.actions.pointer import PointerSettings
+    from hmi.actions.safety import SafetySettings
+    from hmi.fusion.body import BodySite
+    from hmi.live.pipeline import PipelineSettings
+    from hmi.profiles import sections
+    from hmi.profiles.schema import SECTIONS
+
+    tables = {name: {k: f.default for k, f in fields.items()} for name, fields in SECTIONS.items()}
+    pairs = [(PointerSettings, "pointer"), (SafetySettings, "safety"), (EngineSettings, "safety"),
+             (EngineSettings, "sensitivity"), (PipelineSettings, "safety"), (PipelineSettings, "pointer"),
+             (Binding, "bindings")]
+    checked = 0
+    for cls, section in pairs:
+        for f in dataclasses.fields(cls):
+            if f.name in tables[section] and f.default is not dataclasses.MISSING and f.name != "keys":
+                assert f.default == tables[section][f.name], (cls.__name__, f.name)
+                checked += 1
+    assert checked >= 30
+    assert PointerSettings().gain_x_px_per_deg == tables["pointer"]["gain_px_per_deg"]
+    assert PipelineSettings(1, None, (1,)).dropout_s == tables["safety"]["dropout_release_ms"] / 1000
+    assert set(sections.SITES) == {s.label for s in BodySite}
+    for fields in SECTIONS.values():
+        for name, f in fields.items():
+            assert f.help, f"{name} has no help text"
+
+
+def _rom(folder, name, turn, nod):
+    import json
+
+    folder.mkdir(parents=True, exist_ok=True)
+    axes = [{"comfortable_min_deg": -turn / 2, "comfortable_max_deg": turn / 2},
+            {"comfortable_min_deg": -nod / 2, "comfortable_max_deg": nod / 2}]
+    (folder / name).write_text(json.dumps({"axes": axes}))
+
+
+def test_rom_file_chooses_the_session_the_gains_come_from(tmp_path, monkeypatch):
+    import io
+
+    from hmi.app import live_session
+    from hmi.errors import HmiError
+    from hmi.feedback.events import EventStream
+    from hmi.output.dry_run import DryRunOutput
+
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
+    rom = tmp_path / "users" / "r" / "rom"
+    _rom(rom, "rom-head-20260101-000000.json", 40.0, 20.0)
+    _rom(rom, "rom-head-20260202-000000.json", 80.0, 40.0)  # the latest
+    text = (Path(__file__).parent.parent / "profiles" / "head-mouse.toml").read_text()
+    path = tmp_path / "p.toml"
+
+    def gains(rom_file):
+        edited = text.replace("[sensitivity]", f'[sensitivity]\nrom_file = "{rom_file}"', 1)
+        path.write_text(edited)
+        built = live_session.build(load(str(path)), user="r", backend=DryRunOutput(io.StringIO()),
+                                   events=EventStream(), simulated_seed=1)
+        return built.pipeline.pointer.settings.gain_x_px_per_deg
+
+    fraction = load(str(Path(__file__).parent.parent / "profiles" / "head-mouse.toml"))[
+        "sensitivity"]["screen_fraction_of_rom"]
+    assert gains("latest") == pytest.approx(1920 / (fraction * 80.0))
+    assert gains("rom-head-20260101-000000.json") == pytest.approx(1920 / (fraction * 40.0))
+    with pytest.raises(HmiError, match="no such file"):
+        gains("rom-head-1999.json")
+    with pytest.raises(HmiError, match="without a folder"):
+        gains("../../elsewhere.json")
+
+
+def test_status_line_false_shows_no_status_line(tmp_path, monkeypatch):
+    import io
+
+    from rich.console import Console
+
+    from hmi.app import live_session
+    from hmi.feedback.events import EventStream
+    from hmi.output.dry_run import DryRunOutput
+    from hmi.simulator.head_user import demo_system
+    from hmi.simulator.source import SimulatedSource
+
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
+    text = (Path(__file__).parent.parent / "profiles" / "head-mouse.toml").read_text()
+    shown = {}
+    for on in (True, False):
+        path = tmp_path / f"p{on}.toml"
+        path.write_text(text.replace("[feedback]", f"[feedback]\nstatus_line = {str(on).lower()}", 1)
+                        if "[feedback]" in text else text + f"\n[feedback]\nstatus_line = {str(on).lower()}\n")
+        out = io.StringIO()
+        live_session.run_live(profile_path=str(path), backend=DryRunOutput(io.StringIO()), user="s",
+                              source=SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=4.0,
+                                                     realtime=False),
+                              console=Console(file=out, width=200), events=EventStream(),
+                              simulated_seed=1, hotkeys=False)
+        shown[on] = out.getvalue()
+    assert "mode " in shown[True] and "held:" in shown[True]
+    assert "held:" not in shown[False]

@@ -3,10 +3,12 @@ key names parsed and the risky ones marked (they need the confirming gesture).""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from hmi.actions.keys import parse_combo, strokes_for_text
 from hmi.errors import ActionError
+from hmi.profiles.sections import BINDING
 from hmi.vocabulary import ActionKind, Button, Mode
 
 
@@ -20,16 +22,16 @@ class Binding:
     action: ActionKind
     keys: tuple[str, ...] = ()
     """For key, hold and chord: the keys pressed together, in order."""
-    text: str = ""
-    button: Button = Button.LEFT
-    scroll_steps: int = 3
-    mode: Mode = Mode.POINTER
-    hold_s: float = 0.5
-    min_confidence: float = 0.7
-    min_peak_dps: float = 0.0
-    cooldown_s: float = 1.0
-    confirm: bool = False
-    in_mode: str = "any"
+    text: str = BINDING["text"]
+    button: Button = BINDING["button"]
+    scroll_steps: int = BINDING["scroll_steps"]
+    mode: Mode = BINDING["mode"]
+    hold_s: float = BINDING["hold_s"]
+    min_confidence: float = BINDING["min_confidence"]
+    min_peak_dps: float = BINDING["min_peak_dps"]
+    cooldown_s: float = BINDING["cooldown_s"]
+    confirm: bool = BINDING["confirm"]
+    in_mode: str = BINDING["in_mode"]
 
     def __post_init__(self) -> None:
         for name, kind in (("action", ActionKind), ("button", Button), ("mode", Mode)):
@@ -65,9 +67,6 @@ def bindings_from_profile(profile: dict) -> list[Binding]:
         if b["gesture"] == safety["pause_gesture"]:
             raise ActionError(f"bindings[{i}]: {b['gesture']!r} is the pause gesture ([safety] "
                               "pause_gesture); bind another gesture")
-        out.append(Binding(index=i, gesture=b["gesture"], action=b["action"], keys=keys,
-                           text=b["text"], button=b["button"], scroll_steps=b["scroll_steps"],
-                           mode=b["mode"], hold_s=b["hold_s"], min_confidence=b["min_confidence"],
-                           min_peak_dps=b["min_peak_dps"], cooldown_s=b["cooldown_s"],
-                           confirm=confirm, in_mode=b["in_mode"]))
+        same = {f.name: b[f.name] for f in dataclasses.fields(Binding) if f.name in b}
+        out.append(Binding(**{**same, "index": i, "keys": keys, "confirm": confirm}))
     return out

@@ -20,6 +20,7 @@ from hmi.actions.events import Event, EventKind
 from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.keys import strokes_for_text
 from hmi.actions.safety import SafeOutput
+from hmi.profiles.sections import SAFETY, SENSITIVITY
 from hmi.recognition.postprocess import GestureEvent
 from hmi.vocabulary import ActionKind, Button, Held, Mode
 
@@ -29,13 +30,13 @@ class EngineSettings:
     """The action engine's settings from the profile's ``[safety]`` and ``[sensitivity]``: pause
     and confirm gestures, the confirmation window, press/release/gap timing, starting paused."""
 
-    pause_gesture: str = ""
-    confirm_gesture: str = ""
-    confirm_window_s: float = 4.0
-    min_press_s: float = 0.05
-    min_release_s: float = 0.05
-    min_gap_s: float = 0.2
-    start_paused: bool = True
+    pause_gesture: str = SAFETY.pause_gesture
+    confirm_gesture: str = SAFETY.confirm_gesture
+    confirm_window_s: float = SAFETY.confirm_window_s
+    min_press_s: float = SENSITIVITY.min_press_s
+    min_release_s: float = SENSITIVITY.min_release_s
+    min_gap_s: float = SENSITIVITY.min_gap_s
+    start_paused: bool = SAFETY.start_paused
 
 
 class ActionEngine:

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from OneEuroFilter import OneEuroFilter
 
+from hmi.profiles.sections import POINTER
+
 _REFERENCE_DPS = 10.0
 """The speed at which the acceleration curve equals the plain gain."""
 
@@ -34,23 +36,24 @@ class PointerSettings:
     """How motion moves the pointer: mode (rate or joystick), gains in px/deg, dead zones,
     acceleration, speed cap, 1-euro smoothing, precision factor and dwell clicks."""
 
-    mode: str = "rate"
-    gain_x_px_per_deg: float = 12.0
-    gain_y_px_per_deg: float = 12.0
-    acceleration: float = 1.3
-    dead_zone_dps: float = 2.0
-    joystick_dead_zone_deg: float = 3.0
-    joystick_px_per_s_per_deg: float = 60.0
-    joystick_x_from: str = "tilt"
+    # the defaults are the profile's (hmi/profiles/sections.py: one definition each)
+    mode: str = POINTER.mode
+    gain_x_px_per_deg: float = POINTER.gain_px_per_deg
+    gain_y_px_per_deg: float = POINTER.gain_px_per_deg
+    acceleration: float = POINTER.acceleration
+    dead_zone_dps: float = POINTER.dead_zone_dps
+    joystick_dead_zone_deg: float = POINTER.joystick_dead_zone_deg
+    joystick_px_per_s_per_deg: float = POINTER.joystick_px_per_s_per_deg
+    joystick_x_from: str = POINTER.joystick_x_from
     """'tilt' (about the segment's X, drift-free: gravity fixes it) or 'turn' (about Z:
     drifts slowly without the magnetometer)."""
-    max_speed_px_per_s: float = 1500.0
-    smoothing_min_cutoff_hz: float = 1.0
-    smoothing_beta: float = 0.005
-    precision_factor: float = 0.3
-    dwell_s: float = 0.0
-    dwell_radius_px: float = 20.0
-    dwell_pause_s: float = 1.5
+    max_speed_px_per_s: float = POINTER.max_speed_px_per_s
+    smoothing_min_cutoff_hz: float = POINTER.smoothing_min_cutoff_hz
+    smoothing_beta: float = POINTER.smoothing_beta
+    precision_factor: float = POINTER.precision_factor
+    dwell_s: float = POINTER.dwell_s
+    dwell_radius_px: float = POINTER.dwell_radius_px
+    dwell_pause_s: float = POINTER.dwell_pause_s
 
 
 def gains_from_rom(rom: dict, screen_px: tuple[int, int], fraction: float) -> tuple[float, float]:

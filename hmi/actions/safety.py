@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from hmi.actions.events import Event, EventKind
 from hmi.output.backend import OutputBackend
+from hmi.profiles.sections import SAFETY
 
 
 @dataclass(frozen=True)
@@ -24,8 +25,8 @@ class SafetySettings:
     """The safety layer's limits: the longest a key may be held, and the most input events per
     second."""
 
-    max_hold_s: float = 10.0
-    max_events_per_s: float = 10.0
+    max_hold_s: float = SAFETY.max_hold_s
+    max_events_per_s: float = SAFETY.max_events_per_s
 
 
 class SafeOutput:

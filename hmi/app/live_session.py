@@ -31,6 +31,7 @@ from hmi.feedback.events import EventStream, describe
 from hmi.io.sources import Source
 from hmi.live.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.profiles import schema
+from hmi.profiles.sections import settings_from
 
 _POLL_S = 0.02
 _RELOAD_EVERY_S = 1.0
@@ -49,14 +50,30 @@ def resolve_profile(name: str, user: str) -> str:
                    f"folder and the bundled ones: {examples})")
 
 
-def latest_rom(user: str, site: str) -> tuple[dict, str] | tuple[None, None]:
-    """The user's latest range-of-motion session for a body site, and its file (``(None, None)``
-    before the first one)."""
-    files = sorted(glob.glob(str(user_paths(user).folder / "rom" / f"rom-{site}-*.json")))
+def latest_rom(user: str, site: str, rom_file: str = "latest") -> tuple[dict, str] | tuple[None, None]:
+    """The range-of-motion session the pointer's gains come from, and its file: ``rom_file``
+    ([sensitivity] rom_file, a file name in the user's rom folder), or with ``latest`` the
+    newest session for the body site (``(None, None)`` before the first one)."""
+    folder = user_paths(user).folder / "rom"
+    if rom_file != "latest":
+        if os.path.basename(rom_file) != rom_file or rom_file in (".", ".."):
+            raise HmiError(f"[sensitivity] rom_file = {rom_file!r}: give a file name in the user's "
+                           f"rom folder ({folder}), without a folder, or latest")
+        path = folder / rom_file
+        if not path.is_file():
+            raise HmiError(f"[sensitivity] rom_file = {rom_file!r}: no such file in {folder}; "
+                           "run hmi rom, or set rom_file = \"latest\"")
+        files = [str(path)]
+    else:
+        files = sorted(glob.glob(str(folder / f"rom-{site}-*.json")))
     if not files:
         return None, None
-    with open(files[-1], encoding="utf-8") as fh:
-        return json.load(fh), files[-1]
+    try:
+        with open(files[-1], encoding="utf-8") as fh:
+            return json.load(fh), files[-1]
+    except (OSError, ValueError) as exc:
+        raise HmiError(f"cannot read the range of motion in {files[-1]} ({exc}): run hmi rom "
+                       "again, or set [sensitivity] scale_from_rom = false") from None
 
 
 @dataclass
@@ -143,11 +160,10 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
             if b["gesture"] not in labels:
                 raise HmiError(f"binding for {b['gesture']!r}: the model knows "
                                f"{', '.join(sorted(labels))}; train it, or bind one of those")
-    output = SafeOutput(backend, SafetySettings(safety["max_hold_s"], safety["max_events_per_s"]),
-                        events)
+    output = SafeOutput(backend, settings_from(SafetySettings, safety), events)
     gains = (pointer_cfg["gain_px_per_deg"],) * 2
     if sens["scale_from_rom"] and pointer_sensor is not None:
-        rom, rom_path = latest_rom(user, sites[pointer_sensor])
+        rom, rom_path = latest_rom(user, sites[pointer_sensor], sens["rom_file"])
         if rom:
             gains = gains_from_rom(rom, backend.screen_px, sens["screen_fraction_of_rom"])
             notes.append(f"pointer gains {gains[0]:.1f} x {gains[1]:.1f} px/deg from {rom_path}")
@@ -156,29 +172,19 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
                          f"{gains[0]:g} px/deg from the profile")
     pointer = None
     if pointer_sensor is not None:
-        pointer = PointerControl(PointerSettings(
-            mode=pointer_cfg["mode"], gain_x_px_per_deg=gains[0], gain_y_px_per_deg=gains[1],
-            **{k: pointer_cfg[k] for k in (
-                "acceleration", "dead_zone_dps", "joystick_dead_zone_deg",
-                "joystick_px_per_s_per_deg", "joystick_x_from", "max_speed_px_per_s", "smoothing_min_cutoff_hz",
-                "smoothing_beta", "precision_factor", "dwell_s", "dwell_radius_px",
-                "dwell_pause_s")}), backend.screen_px)
+        pointer = PointerControl(settings_from(PointerSettings, pointer_cfg, gain_x_px_per_deg=gains[0],
+                                               gain_y_px_per_deg=gains[1]), backend.screen_px)
     toggles = {"recenter": lambda _t: angles.recapture_neutral()}
     if pointer is not None:
         toggles["precision"] = pointer.toggle_precision
     engine = ActionEngine(
         bindings_from_profile(profile),
-        EngineSettings(pause_gesture=safety["pause_gesture"],
-                       confirm_gesture=safety["confirm_gesture"],
-                       confirm_window_s=safety["confirm_window_s"],
-                       min_press_s=sens["min_press_s"], min_release_s=sens["min_release_s"],
-                       min_gap_s=sens["min_gap_s"], start_paused=safety["start_paused"]),
+        settings_from(EngineSettings, sens, safety),
         output, events, FatigueTracker(floor=sens["fatigue_threshold_floor"],
                                        enabled=sens["adapt_to_fatigue"]), toggles)
-    settings = PipelineSettings(
-        model_sensor=model_sensor, pointer_sensor=pointer_sensor, sensors=tuple(sites),
-        dropout_s=safety["dropout_release_ms"] / 1000.0, low_battery_v=safety["low_battery_v"],
-        freeze_during_gestures=pointer_cfg["freeze_during_gestures"])
+    settings = settings_from(
+        PipelineSettings, safety, pointer_cfg, model_sensor=model_sensor, pointer_sensor=pointer_sensor,
+        sensors=tuple(sites), dropout_s=safety["dropout_release_ms"] / 1000.0)
     pipeline = LivePipeline(settings=settings, calibrator=calibrator, fusion=fusion,
                             angles=angles, recognizer=recognizer, pointer=pointer,
                             engine=engine, report=events, mark=events.mark, clock=clock)
@@ -251,7 +257,7 @@ class LiveSession:
         try:
             stream(source, console=self.console, title="wisp-hmi", seconds=seconds,
                    sinks=[self.step, *sinks], stop=self.stop, view=view, poll_s=_POLL_S,
-                   render=lambda now: status_line(self.built, self.events))
+                   render=self._status)
         except BaseException as exc:
             reason = f"crash: {type(exc).__name__}: {exc}"
             raise
@@ -263,6 +269,12 @@ class LiveSession:
                 if self._hotkeys:
                     self._hotkeys.stop()
         return self.events
+
+    def _status(self, _now_s: float) -> str | None:
+        """The status line, unless the profile turns it off ([feedback] status_line)."""
+        if not self.profile["feedback"]["status_line"]:
+            return None
+        return status_line(self.built, self.events)
 
     def step(self, batch, _now_s: float) -> None:
         """One batch through the pipeline, then the hotkeys' commands and the reload check

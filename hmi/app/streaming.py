@@ -56,7 +56,8 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
            stop: threading.Event | None = None, view: bool = True,
            render: Callable | None = None, poll_s: float = _POLL_S) -> StreamResult:
     """Open source, poll it until done, show the live view; sinks get (batch, now_s).
-    ``render(now_s)``, when given, draws the view instead of the per-sensor table."""
+    ``render(now_s)``, when given, draws the view instead of the per-sensor table (None: nothing
+    to show)."""
     stop = stop or threading.Event()
     monitor = StreamMonitor()
     source.open()
@@ -80,17 +81,20 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
                     if not live and view:
                         console.print(f"link {link.kind}: {link.detail}")
                 if live and now - last_view >= _VIEW_EVERY_S:
-                    live.update(render(now) if render else monitor.table(source.counters, now, title))
+                    shown = render(now) if render else monitor.table(source.counters, now, title)
+                    live.update(shown if shown is not None else "")
                     last_view = now
                 elif view and not live and now - last_view >= _PLAIN_EVERY_S:
                     text = render(now) if render else monitor.summary(source.counters, now)
-                    console.print(f"{now - t0:6.1f} s  {text}" if isinstance(text, str) else text)
+                    if text is not None:  # render gives None: nothing to show now
+                        console.print(f"{now - t0:6.1f} s  {text}" if isinstance(text, str) else text)
                     last_view = now
     except KeyboardInterrupt:
         pass
     finally:
         if live:
-            live.update(render(clock()) if render else monitor.table(source.counters, clock(), title))
+            shown = render(clock()) if render else monitor.table(source.counters, clock(), title)
+            live.update(shown if shown is not None else "")
             live.stop()
         source.close()
     return StreamResult(monitor, source, clock() - t0)

@@ -27,6 +27,7 @@ from hmi.fusion.body import AngleStage
 from hmi.fusion.orientation import FusionStage
 from hmi.io.samples import StreamBatch
 from hmi.live.freeze import FreezeSettings, GestureFreeze
+from hmi.profiles.sections import POINTER, SAFETY
 from hmi.recognition.recognizer import StreamRecognizer
 
 RECOGNISER_CHANNELS = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2",
@@ -42,9 +43,9 @@ class PipelineSettings:
     model_sensor: int
     pointer_sensor: int | None
     sensors: tuple[int, ...]
-    dropout_s: float = 0.2
-    low_battery_v: float = 3.45
-    freeze_during_gestures: bool = True
+    dropout_s: float = SAFETY.dropout_release_ms / 1000.0
+    low_battery_v: float = SAFETY.low_battery_v
+    freeze_during_gestures: bool = POINTER.freeze_during_gestures
     freeze: FreezeSettings = FreezeSettings()
 
 

@@ -7,16 +7,16 @@ change is validated before the file is replaced (a profile on disk is always val
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import tomllib
 from dataclasses import dataclass
 from typing import Any
 
 from hmi.errors import HmiError
+from hmi.profiles.sections import ARRAYS, SCHEMA_VERSION, SECTION_CLASSES, SITES  # noqa: F401
 from hmi.vocabulary import SELECTABLE_MODES, ActionKind, Button
 
-SCHEMA_VERSION = 1
-SITES = ("head", "shoulder", "wrist", "forearm", "upper_arm", "foot", "sensor")
 ACTIONS = tuple(a.value for a in ActionKind)
 BUTTONS = tuple(b.value for b in Button)
 MODES = tuple(m.value for m in SELECTABLE_MODES)
@@ -38,90 +38,26 @@ class Field:
     choices: tuple | None = None
     required: bool = False
     help: str = ""
+    unit: str = ""
 
 
-SECTIONS: dict[str, dict[str, Field]] = {
-    "": {
-        "schema": Field(int, required=True, help=f"profile format version, {SCHEMA_VERSION}"),
-        "name": Field(str, required=True, help="what this profile is for"),
-    },
-    "sensors": {  # array of tables
-        "id": Field(int, required=True, low=0, high=254, help="the WISP's sensor id"),
-        "site": Field(str, required=True, choices=SITES, help="where it is worn"),
-        "calibration": Field(str, default="", help="calibration file, relative to the user's folder"),
-        "use_magnetometer": Field(bool, default=False, help="heading from the magnetometer"),
-    },
-    "model": {
-        "path": Field(str, default="default", help="gesture model (.onnx); 'default' = bundled"),
-        "sensor": Field(int, default=1, low=0, high=254, help="whose angle stream it reads"),
-    },
-    "bindings": {  # array of tables
-        "gesture": Field(str, required=True, help="a label of the model"),
-        "action": Field(str, required=True, choices=ACTIONS),
-        "key": Field(str, default="", help="for key/hold: a key name, e.g. enter, space, a"),
-        "keys": Field(list, default=[], help="for chord: keys pressed together"),
-        "text": Field(str, default="", help="for text: what to type"),
-        "button": Field(str, default="left", choices=BUTTONS, help="for click, drag_toggle"),
-        "scroll_steps": Field(int, default=3, low=-50, high=50, help="for scroll: + up, - down"),
-        "mode": Field(str, default="pointer", choices=MODES, help="for mode: which mode"),
-        "hold_s": Field(float, default=0.5, low=0.05, high=10.0, help="for hold: how long"),
-        "min_confidence": Field(float, default=0.7, low=0.0, high=1.0),
-        "min_peak_dps": Field(float, default=0.0, low=0.0, high=1000.0,
-                              help="ignore smaller performances (peak angular rate)"),
-        "in_mode": Field(str, default="any", choices=("any", "pointer", "keys"),
-                         help="the mode this binding works in"),
-        "cooldown_s": Field(float, default=1.0, low=0.0, high=60.0),
-        "confirm": Field(bool, default=False, help="needs the confirming gesture first"),
-    },
-    "pointer": {
-        "mode": Field(str, default="rate", choices=("rate", "joystick", "off")),
-        "sensor": Field(int, default=1, low=0, high=254),
-        "gain_px_per_deg": Field(float, default=12.0, low=0.1, high=200.0),
-        "acceleration": Field(float, default=1.3, low=1.0, high=3.0, help="speed-curve exponent"),
-        "dead_zone_dps": Field(float, default=2.0, low=0.0, high=30.0),
-        "joystick_dead_zone_deg": Field(float, default=3.0, low=0.0, high=30.0),
-        "joystick_px_per_s_per_deg": Field(float, default=60.0, low=1.0, high=2000.0),
-        "joystick_x_from": Field(str, default="tilt", choices=("tilt", "turn"),
-                                 help="sideways from tilting (no drift) or turning"),
-        "max_speed_px_per_s": Field(float, default=1500.0, low=10.0, high=20000.0),
-        "smoothing_min_cutoff_hz": Field(float, default=1.0, low=0.05, high=20.0, help="1-euro filter"),
-        "smoothing_beta": Field(float, default=0.005, low=0.0, high=10.0, help="1-euro filter"),
-        "precision_factor": Field(float, default=0.3, low=0.05, high=1.0),
-        "dwell_s": Field(float, default=0.0, low=0.0, high=10.0, help="0 = no dwell click"),
-        "dwell_radius_px": Field(float, default=20.0, low=1.0, high=300.0),
-        "dwell_pause_s": Field(float, default=1.5, low=0.0, high=30.0),
-        "freeze_during_gestures": Field(bool, default=True),
-    },
-    "sensitivity": {
-        "scale_from_rom": Field(bool, default=True, help="gains from the user's range of motion"),
-        "rom_file": Field(str, default="latest", help="a file in the user's rom folder, or latest"),
-        "screen_fraction_of_rom": Field(float, default=0.8, low=0.1, high=2.0),
-        "min_press_s": Field(float, default=0.05, low=0.0, high=2.0, help="anti-tremor timing"),
-        "min_release_s": Field(float, default=0.05, low=0.0, high=2.0),
-        "min_gap_s": Field(float, default=0.2, low=0.0, high=5.0),
-        "adapt_to_fatigue": Field(bool, default=True),
-        "fatigue_threshold_floor": Field(float, default=0.5, low=0.1, high=1.0),
-    },
-    "safety": {
-        "pause_gesture": Field(str, default="", help="a gesture that pauses and resumes"),
-        "confirm_gesture": Field(str, default="", help="the gesture that confirms risky actions"),
-        "confirm_window_s": Field(float, default=4.0, low=0.5, high=30.0),
-        "pause_hotkey": Field(str, default="ctrl+alt+p"),
-        "emergency_hotkey": Field(str, default="ctrl+alt+escape"),
-        "max_hold_s": Field(float, default=10.0, low=0.1, high=300.0),
-        "max_events_per_s": Field(float, default=10.0, low=0.5, high=100.0),
-        "dropout_release_ms": Field(float, default=200.0, low=50.0, high=2000.0),
-        "low_battery_v": Field(float, default=3.45, low=3.0, high=4.2),
-        "start_paused": Field(bool, default=True),
-        "risky_keys": Field(list, default=["enter", "delete", "alt+f4"]),
-    },
-    "feedback": {
-        "status_line": Field(bool, default=True),
-        "sound": Field(bool, default=False),
-        "events_file": Field(str, default="", help="also write the event stream as JSON lines"),
-    },
-}
-ARRAYS = ("sensors", "bindings")
+_TYPES = {"int": int, "float": float, "str": str, "bool": bool, "list": list}
+
+
+def _fields_of(cls: type) -> dict[str, Field]:
+    out = {}
+    for f in dataclasses.fields(cls):
+        m = f.metadata
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else \
+            (None if f.default is dataclasses.MISSING else f.default)
+        out[f.name] = Field(_TYPES[str(f.type)], default=default, low=m["low"], high=m["high"],
+                            choices=m["choices"], required=m["required"], help=m["help"],
+                            unit=m["unit"])
+    return out
+
+
+SECTIONS: dict[str, dict[str, Field]] = {name: _fields_of(cls) for name, cls in SECTION_CLASSES.items()}
+"""Every section's fields, made from the section dataclasses (``hmi.profiles.sections``)."""
 
 
 def _line_of(text: str, table: str, key: str, index: int | None = None) -> int:
@@ -236,3 +172,27 @@ def load(path: str) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise ProfileError(f"{path}: not valid TOML ({exc}): fix that line") from None
     return validate(data, text, path)
+
+
+def _allowed(f: Field) -> str:
+    if f.choices:
+        return ", ".join(f.choices)
+    if f.low is not None:
+        return f"{f.low:g} – {f.high:g}"
+    return ""
+
+
+def markdown_tables() -> str:
+    """The field tables of docs/profiles.md, made from the schema."""
+    out = []
+    for section, fields in SECTIONS.items():
+        title = "top level" if not section else f"[[{section}]] (a list)" if section in ARRAYS \
+            else f"[{section}]"
+        out += [f"### {title}", "", "| field | type | default | allowed | unit | meaning |",
+                "|---|---|---|---|---|---|"]
+        for name, f in fields.items():
+            default = "required" if f.required else repr(f.default)
+            out.append(f"| `{name}` | {f.kind.__name__} | {default} | {_allowed(f)} | {f.unit} | "
+                       f"{f.help} |")
+        out.append("")
+    return "\n".join(out)
