@@ -90,12 +90,12 @@ def test_a_gap_in_a_watched_sensor_releases_and_an_unwatched_one_does_not():
         rig.pipeline.process(batch)
     rig.hold_drag(2.0)
     # sensor 3 is not in the profile: its gap changes nothing
-    rig.pipeline.process(StreamBatch(gaps=(Gap(3, 80, 16, 0, rig.now),)))
+    rig.pipeline.process(StreamBatch(gaps=(Gap(3, 80, 16, 0, rig.now, t_s=2.0, duration_s=0.4),)))
     assert rig.engine.output.is_held("button", "left") and not rig.safety()
     # a short gap of sensor 1 (150 ms) is below dropout_s; a long one (400 ms) releases
-    rig.pipeline.process(StreamBatch(gaps=(Gap(1, 80, 6, 0, rig.now),)))
+    rig.pipeline.process(StreamBatch(gaps=(Gap(1, 80, 6, 0, rig.now, t_s=2.0, duration_s=0.15),)))
     assert rig.engine.output.is_held("button", "left")
-    rig.pipeline.process(StreamBatch(gaps=(Gap(1, 86, 16, 2, rig.now),)))
+    rig.pipeline.process(StreamBatch(gaps=(Gap(1, 86, 16, 2, rig.now, t_s=2.15, duration_s=0.4),)))
     assert not rig.engine.output.is_held("button", "left")
     assert [e.what for e in rig.safety()] == ["released button left", "dropout"]
     assert "sensor 1 lost 400 ms of data" in rig.safety()[-1].why

@@ -68,11 +68,13 @@ class PointerControl:
     pose (joystick mode), smoothed against tremor, frozen while a gesture is coming, with dwell
     clicks; keeps the pointer's position on the screen."""
 
-    def __init__(self, settings: PointerSettings, screen_px: tuple[int, int], rate_hz: float = 40.0):
+    def __init__(self, settings: PointerSettings, screen_px: tuple[int, int]):
         self.settings = settings
         self.screen_px = screen_px
         s = settings
-        self._filters = [OneEuroFilter(rate_hz, s.smoothing_min_cutoff_hz, s.smoothing_beta, 1.0)
+        # the filters take the rate from the samples' timestamps (the first sample passes
+        # through unfiltered, so the starting guess of 1 Hz never shows): any sensor rate works
+        self._filters = [OneEuroFilter(1.0, s.smoothing_min_cutoff_hz, s.smoothing_beta, 1.0)
                          for _ in range(2)]
         self.x_px, self.y_px = screen_px[0] / 2, screen_px[1] / 2
         self._sent = [round(self.x_px), round(self.y_px)]

@@ -17,6 +17,7 @@ from hmi.calibration.gyroscope import RestBiasTracker, rest_at_start
 from hmi.calibration.recording_csv import RawRecording
 from hmi.errors import CalibrationError
 from hmi.io import parts
+from hmi.io.protocol import SAMPLE_RATE_HZ
 from hmi.io.samples import SampleBlock
 
 CALIBRATED_COLUMNS = {
@@ -80,7 +81,24 @@ class CalibratedBlock:
     """(n, 3) float64 angular rate, deg/s."""
     mag_norm: np.ndarray | None
     """(n, 3) float64 unit field (|m| = 1, towards magnetic north), or None when the
-    magnetometer is not calibrated."""
+    magnetometer is not calibrated (or the sensor has none)."""
+    rate_hz: float = SAMPLE_RATE_HZ
+    """The sensor's nominal sample rate, Hz (from its SampleBlock)."""
+
+    def __post_init__(self) -> None:
+        _check_rows("CalibratedBlock", len(self.t_s), t_s=(self.t_s, 1), host_t_s=(self.host_t_s, 1),
+                    acc_mps2=(self.acc_mps2, 3), gyro_dps=(self.gyro_dps, 3),
+                    mag_norm=(self.mag_norm, 3))
+
+
+def _check_rows(what: str, n: int, **arrays) -> None:
+    """Every array (or None) has n rows of the given width (1: a plain (n,) vector)."""
+    for name, (a, width) in arrays.items():
+        if a is None:
+            continue
+        want = (n,) if width == 1 else (n, width)
+        if a.shape != want:
+            raise ValueError(f"{what}.{name} must have shape {want}, not {a.shape}")
 
 
 class StreamCalibrator:
@@ -107,13 +125,14 @@ class StreamCalibrator:
                 gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS, from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
-        bias = tracker.update(block.t_s, counts[:, 3:6], acc)
-        mag_cal = cal.get("magnetometer")
+        bias = tracker.update(block.t_s, counts[:, 3:6], acc, rate_hz=block.rate_hz)
+        mag_cal = cal.get("magnetometer") if block.has_magnetometer else None
         return CalibratedBlock(
             sensor_id=block.sensor_id, t_s=block.t_s, host_t_s=block.host_t_s,
             acc_mps2=acc,
-            gyro_dps=np.einsum("ij,nj->ni", gyro_cal.matrix, counts[:, 3:6] - bias),
+            gyro_dps=(counts[:, 3:6] - bias) @ gyro_cal.matrix.T,
             mag_norm=mag_cal.apply(counts[:, 6:9]) if mag_cal else None,
+            rate_hz=block.rate_hz,
         )
 
 

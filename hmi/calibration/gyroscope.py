@@ -253,11 +253,14 @@ class RestBiasTracker:
         self._history_t = np.empty(0)
         self._history = np.empty((0, 3))
         self._sums: list | None = None
+        self._window = 3
 
     def update(self, t_s: np.ndarray, gyro_counts: np.ndarray,
-               acc_mps2: np.ndarray | None = None) -> np.ndarray:
+               acc_mps2: np.ndarray | None = None, rate_hz: float | None = None) -> np.ndarray:
         """Feed samples (in time order); returns (n, 3) the bias in force at each sample.
-        With ``acc_mps2`` the accelerometer must be still too."""
+        With ``acc_mps2`` the accelerometer must be still too. The window's length in
+        samples comes from the samples' times (``rate_hz``, the sensor's nominal rate, for a
+        block of one sample)."""
         t_s = np.asarray(t_s, dtype=float)
         g = np.asarray(gyro_counts, dtype=float)
         if acc_mps2 is not None:
@@ -266,8 +269,16 @@ class RestBiasTracker:
         if n == 0:
             return np.empty((0, 3))
         d = np.diff(t_s)
-        rate = 40.0 if n == 1 else 1.0 / (d[0] if n == 2 else float(np.median(d)))
-        window = max(3, int(round(self.settings.window_s * rate)))
+        if n > 1:
+            rate = 1.0 / (d[0] if n == 2 else float(np.median(d)))
+        elif rate_hz:
+            rate = rate_hz
+        elif len(self._history_t) and t_s[0] > self._history_t[-1]:
+            rate = 1.0 / (t_s[0] - self._history_t[-1])
+        else:
+            rate = None
+        window = max(3, int(round(self.settings.window_s * rate))) if rate else self._window
+        self._window = window
         k = g.shape[1]
         if self._history.shape[1] != k:
             self._history = np.empty((0, k))

@@ -26,6 +26,18 @@ def positive_seconds(text: str) -> float:
     return value
 
 
+def sample_rate(text: str) -> float:
+    from hmi.io.samples import MAX_RATE_HZ, MIN_RATE_HZ
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a sample rate in Hz, e.g. 40") from None
+    if not (math.isfinite(value) and MIN_RATE_HZ <= value <= MAX_RATE_HZ):
+        raise argparse.ArgumentTypeError(f"give a sample rate from {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz")
+    return value
+
+
 def wisp_count(text: str) -> int:
     value = int(text)
     if not 1 <= value <= MAX_WISPS:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from hmi.cli.args import sample_rate
 from hmi.fusion.body import BodySite
 
 SITES = tuple(s.label for s in BodySite)
@@ -17,7 +18,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")
     p.add_argument("--sensor", type=int, default=None, metavar="ID")
     p.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
-    p.add_argument("--rate", type=float, default=None, metavar="HZ",
+    p.add_argument("--rate", type=sample_rate, default=None, metavar="HZ",
                    help="sample rate (default: from t_s)")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer (heading drifts)")
     p.add_argument("--site", choices=SITES, default="sensor",

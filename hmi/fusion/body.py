@@ -195,6 +195,16 @@ class AngleBlock:
     rates_dps: np.ndarray
     """(n, 3) angular rate in the segment frame (X, Y, Z), deg/s."""
     flags: np.ndarray
+    """(n,) uint8 FLAG_* bits of the orientation."""
+    rate_hz: float
+    """The sensor's nominal sample rate, Hz."""
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        for name, want in (("host_t_s", (n,)), ("q_wxyz", (n, 4)), ("angles_deg", (n, 3)),
+                           ("rates_dps", (n, 3)), ("flags", (n,))):
+            if getattr(self, name).shape != want:
+                raise ValueError(f"AngleBlock.{name} must have shape {want}")
 
 
 class AngleStage:
@@ -233,4 +243,4 @@ class AngleStage:
                 return None
         return AngleBlock(sid, angles.alignment.site, block.t_s, block.host_t_s, block.q_wxyz,
                           angles.angles_deg(block.q_wxyz), angles.rates_dps(block.gyro_dps),
-                          block.flags)
+                          block.flags, block.rate_hz)

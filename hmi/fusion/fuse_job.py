@@ -71,12 +71,15 @@ def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
     steps = np.diff(t_s)
     inferred = 1.0 / np.median(steps)
     rate = rate_hz or inferred
+    if rate_hz is not None and abs(rate_hz - inferred) > 0.1 * inferred:
+        raise HmiError(f"--rate {rate_hz:g} Hz disagrees with the file's sample times "
+                       f"({inferred:.1f} Hz): leave --rate out, or give the rate the sensor ran at")
     if rate_hz is None and np.std(steps) / np.median(steps) > 0.2:
         notes.append(f"the sample times are irregular (steps {steps.min() * 1e3:.0f}-"
                      f"{steps.max() * 1e3:.0f} ms): fused at the median rate {rate:.1f} Hz")
     if use_mag and mag is None:
         notes.append("no magnetometer columns: heading is relative to the start and drifts slowly")
-    block = CalibratedBlock(0, t_s, t_s, acc, gyro, mag if use_mag else None)
+    block = CalibratedBlock(0, t_s, t_s, acc, gyro, mag if use_mag else None, rate_hz=rate)
     estimator = OrientationEstimator(FusionSettings(sample_rate_hz=rate, use_magnetometer=use_mag))
     result = estimator.update(block)
     skipped = len(t_s) - len(result.t_s)

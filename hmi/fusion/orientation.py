@@ -27,6 +27,7 @@ from vqf import VQF
 from hmi.calibration.apply import CalibratedBlock
 from hmi.fusion import quaternion
 from hmi.io import parts
+from hmi.io.protocol import SAMPLE_RATE_HZ
 
 # ENU -> NWU: north is ENU's +Y, west is ENU's -X
 ENU_TO_NWU = Rotation.from_matrix([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -43,7 +44,8 @@ FLAG_REST = 16
 class FusionSettings:
     """VQF's settings as wisp-hmi uses them; the defaults are documented in docs/fusion.md."""
 
-    sample_rate_hz: float = 40.0
+    sample_rate_hz: float | None = None
+    """None: the rate of the first block (``CalibratedBlock.rate_hz``): any sensor's."""
     use_magnetometer: bool = True
     tau_acc_s: float = 1.5
     """Accelerometer correction time constant (larger: trusts the gyroscope longer)."""
@@ -70,6 +72,15 @@ class OrientationBlock:
     """(n, 3) float64 angular rate in the sensor frame with the filter's bias removed, deg/s."""
     flags: np.ndarray
     """(n,) uint8 FLAG_* bits."""
+    rate_hz: float = SAMPLE_RATE_HZ
+    """The sensor's nominal sample rate, Hz."""
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        for name, want in (("host_t_s", (n,)), ("q_wxyz", (n, 4)), ("gyro_dps", (n, 3)),
+                           ("flags", (n,))):
+            if getattr(self, name).shape != want:
+                raise ValueError(f"OrientationBlock.{name} must have shape {want}")
 
     @property
     def rotation(self) -> Rotation:
@@ -86,15 +97,23 @@ class OrientationEstimator:
 
     def __init__(self, settings: FusionSettings = FusionSettings()):
         self.settings = settings
-        s = settings
-        self._vqf = VQF(1.0 / s.sample_rate_hz, tauAcc=s.tau_acc_s, tauMag=s.tau_mag_s,
-                        restBiasEstEnabled=s.rest_bias_estimation,
-                        motionBiasEstEnabled=s.motion_bias_estimation,
-                        magDistRejectionEnabled=s.mag_disturbance_rejection)
+        self._vqf: VQF | None = None
+        self.rate_hz: float | None = None
         self._same_since = 0
         self._last_raw: np.ndarray | None = None
 
+    def _start(self, rate_hz: float) -> None:
+        s = self.settings
+        self.rate_hz = s.sample_rate_hz or rate_hz
+        self._vqf = VQF(1.0 / self.rate_hz, tauAcc=s.tau_acc_s, tauMag=s.tau_mag_s,
+                        restBiasEstEnabled=s.rest_bias_estimation,
+                        motionBiasEstEnabled=s.motion_bias_estimation,
+                        magDistRejectionEnabled=s.mag_disturbance_rejection)
+
     def update(self, block: CalibratedBlock) -> OrientationBlock:
+        """Fuse the next block (in time order); the filter starts at the first block's rate."""
+        if self._vqf is None:
+            self._start(block.rate_hz)
         s = self.settings
         use_mag = s.use_magnetometer and block.mag_norm is not None
         values = np.concatenate([block.gyro_dps, block.acc_mps2] + ([block.mag_norm] if use_mag else []),
@@ -125,11 +144,12 @@ class OrientationEstimator:
         q_nwu = q @ _ENU_TO_NWU_LEFT.T
         return OrientationBlock(
             sensor_id=block.sensor_id, t_s=block.t_s[keep], host_t_s=block.host_t_s[keep],
-            q_wxyz=q_nwu, gyro_dps=np.degrees(gyro - out["bias"]), flags=flags)
+            q_wxyz=q_nwu, gyro_dps=np.degrees(gyro - out["bias"]), flags=flags,
+            rate_hz=block.rate_hz)
 
     def _stalled(self, values: np.ndarray) -> np.ndarray:
         """A real sensor always shows noise; identical readings for stall_s mean it froze."""
-        limit = int(self.settings.stall_s * self.settings.sample_rate_hz)
+        limit = int(self.settings.stall_s * self.rate_hz)
         same = np.empty(len(values), dtype=bool)
         same[0] = self._last_raw is not None and bool((values[0] == self._last_raw).all())
         same[1:] = (values[1:] == values[:-1]).all(axis=1)
@@ -143,7 +163,7 @@ class OrientationEstimator:
 
     def _empty(self, block: CalibratedBlock) -> OrientationBlock:
         return OrientationBlock(block.sensor_id, np.empty(0), np.empty(0), np.empty((0, 4)),
-                                np.empty((0, 3)), np.empty(0, dtype=np.uint8))
+                                np.empty((0, 3)), np.empty(0, dtype=np.uint8), rate_hz=block.rate_hz)
 
 
 class FusionStage:

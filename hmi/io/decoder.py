@@ -156,7 +156,7 @@ class StreamDecoder:
         kept_rows: list[int] = []
         kept_frames: list[int] = []
         spans = []
-        gaps: list[Gap] = []
+        gaps: list[tuple] = []
         for sid, rows in groups.items():
             first = len(kept_rows)
             self._sequence(sid, rows, [heads[r][1] + offset for r in rows], host_t_s,
@@ -164,7 +164,7 @@ class StreamDecoder:
             if len(kept_rows) > first:
                 spans.append((sid, first, len(kept_rows)))
         if not kept_rows:
-            return StreamBatch(gaps=tuple(gaps))
+            return StreamBatch(gaps=self._gaps(gaps))
         latest = max(kept_frames)
         if self._ref_frame is None or latest > self._ref_frame:
             self._ref_frame, self._ref_host_s = latest, host_t_s
@@ -187,7 +187,13 @@ class StreamDecoder:
             c.channel, c.slot = chan_slot >> 6, (chan_slot >> 3) & 7
             c.battery_v = float(_BATTERY_V[last_status >> 3])
             c.last_host_t_s = host_t_s
-        return StreamBatch(blocks=tuple(blocks), gaps=tuple(gaps))
+        return StreamBatch(blocks=tuple(blocks), gaps=self._gaps(gaps))
+
+    def _gaps(self, found: list[tuple]) -> tuple[Gap, ...]:
+        """Gaps in seconds on the blocks' time base (from the session origin)."""
+        origin = (self._origin_frame or 0) * SAMPLES_PER_PACKET
+        return tuple(Gap(sid, first, n, corrupt, host, t_s=(first - origin) / SAMPLE_RATE_HZ,
+                         duration_s=n / SAMPLE_RATE_HZ) for sid, first, n, corrupt, host in found)
 
     def _detect_restart(self, seq16: int, host_t_s: float) -> None:
         self._check_restart = False
@@ -231,13 +237,8 @@ class StreamDecoder:
                     n_corrupt = len(matched)
                 counters.packets_corrupt += n_corrupt
                 counters.packets_lost += n_missing - n_corrupt
-                gaps.append(Gap(
-                    sensor_id=sid,
-                    first_sample_index=(prev + 1) * SAMPLES_PER_PACKET,
-                    n_samples=n_missing * SAMPLES_PER_PACKET,
-                    n_corrupt_packets=n_corrupt,
-                    host_t_s=host_t_s,
-                ))
+                gaps.append((sid, (prev + 1) * SAMPLES_PER_PACKET, n_missing * SAMPLES_PER_PACKET,
+                             n_corrupt, host_t_s))
             kept_rows.append(row)
             kept_frames.append(frame)
             prev = frame

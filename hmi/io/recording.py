@@ -188,6 +188,7 @@ def join_blocks(parts: list[SampleBlock], sensor_id: int) -> SampleBlock:
         counts=np.concatenate([b.counts for b in parts]),
         battery_v=np.concatenate([b.battery_v for b in parts]),
         flags=np.concatenate([b.flags for b in parts]),
+        channels=parts[0].channels, rate_hz=parts[0].rate_hz, clock=parts[0].clock,
     )
 
 
@@ -235,6 +236,7 @@ def read_log(path: str) -> LogContents:
         raise RecordingError(f"{path} is not a wisp-hmi log (it lacks the WISPLOG1 header): "
                              "give a log written by `hmi record`, or a byte capture")
     contents = LogContents(meta={})
+    raw_gaps = []
     for item in iter_records(data):
         if isinstance(item, int):
             contents.damaged_bytes += item
@@ -247,11 +249,16 @@ def read_log(path: str) -> LogContents:
                 contents.blocks.append(decode_samples(payload))
             elif kind == GAP:
                 sid, n_corrupt, first, n_samples, host = _GAP.unpack(payload)
-                contents.gaps.append(Gap(sid, first, n_samples, n_corrupt, host))
+                raw_gaps.append((sid, first, n_samples, n_corrupt, host))
             elif kind == LINK:
                 contents.links.append(LinkEvent(**json.loads(payload)))
             elif kind == COUNTERS:
                 contents.counters.append(json.loads(payload))
         except (ValueError, TypeError, struct.error):
             contents.damaged_bytes += len(payload) + _HEAD.size
+    # gaps are stored by sample index; in seconds they are on the blocks' time base
+    first = next((b for b in contents.blocks if len(b)), None)
+    origin = int(first.sample_index[0]) - round(float(first.t_s[0]) * SAMPLE_RATE_HZ) if first else 0
+    contents.gaps = [Gap(sid, index, n, corrupt, host, t_s=(index - origin) / SAMPLE_RATE_HZ,
+                         duration_s=n / SAMPLE_RATE_HZ) for sid, index, n, corrupt, host in raw_gaps]
     return contents

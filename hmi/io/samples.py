@@ -6,35 +6,59 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hmi.io.protocol import CHANNELS, N_CHANNELS, SAMPLE_RATE_HZ
+from hmi.io.protocol import CHANNELS, SAMPLE_RATE_HZ
+
+SIX_AXES = CHANNELS[:6]
+"""Accelerometer and gyroscope only (a game controller, a phone without magnetometer)."""
+MIN_RATE_HZ, MAX_RATE_HZ = 25.0, 1000.0
+"""The sample rates the stages are made for."""
 
 
 @dataclass(frozen=True)
 class SampleBlock:
-    """Consecutive-in-time raw samples of one sensor (there may be gaps between rows)."""
+    """Consecutive-in-time raw samples of one sensor (there may be gaps between rows).
+
+    Any inertial sensor: 9 axes (``CHANNELS``) or 6 (``SIX_AXES``), integer counts of any
+    width and sign (the WISP's are unsigned 12-bit), at its own rate on its own clock."""
 
     sensor_id: int
     sample_index: np.ndarray
-    """(n,) int64 sample number on the network's common 40 Hz clock, strictly increasing."""
+    """(n,) int64 sample number on the sensor's clock (the WISP network's common 40 Hz clock),
+    strictly increasing."""
     t_s: np.ndarray
-    """(n,) float64 sensor-clock time in seconds, ``sample_index / 40`` from the session origin."""
+    """(n,) float64 sensor-clock time in seconds from the session origin."""
     host_t_s: np.ndarray
     """(n,) float64 host monotonic time in seconds when the sample's bytes were read."""
     counts: np.ndarray
-    """(n, 9) uint16 raw 12-bit counts, columns in ``channels`` order."""
+    """(n, len(channels)) integer raw counts, columns in ``channels`` order."""
     battery_v: np.ndarray
     """(n,) float32 battery voltage reported in the sample's packet, volts."""
     flags: np.ndarray
     """(n,) uint8 status flags of the sample's packet (protocol.FLAG_*)."""
     channels: tuple[str, ...] = field(default=CHANNELS)
+    """``CHANNELS`` (9 axes) or ``SIX_AXES``."""
+    rate_hz: float = SAMPLE_RATE_HZ
+    """The sensor's nominal sample rate on its clock, Hz (``t_s`` has the actual times)."""
+    clock: str = "wisp-network"
+    """Whose clock ``sample_index`` and ``t_s`` count on (a device kind's own, after issue 12)."""
 
     def __post_init__(self) -> None:
         n = len(self.sample_index)
         for name in ("t_s", "host_t_s", "battery_v", "flags"):
             if getattr(self, name).shape != (n,):
                 raise ValueError(f"SampleBlock.{name} must have shape ({n},)")
-        if self.counts.shape != (n, N_CHANNELS):
-            raise ValueError(f"SampleBlock.counts must have shape ({n}, {N_CHANNELS})")
+        if self.channels not in (CHANNELS, SIX_AXES):
+            raise ValueError(f"SampleBlock.channels must be {CHANNELS} or {SIX_AXES}")
+        if self.counts.shape != (n, len(self.channels)):
+            raise ValueError(f"SampleBlock.counts must have shape ({n}, {len(self.channels)})")
+        if self.counts.dtype.kind not in "iu":
+            raise ValueError("SampleBlock.counts must be integer counts")
+        if not MIN_RATE_HZ <= self.rate_hz <= MAX_RATE_HZ:
+            raise ValueError(f"SampleBlock.rate_hz must be {MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz")
+
+    @property
+    def has_magnetometer(self) -> bool:
+        return len(self.channels) == 9
 
     def __len__(self) -> int:
         return len(self.sample_index)
@@ -50,9 +74,9 @@ class SampleBlock:
         return self.counts[:, 3:6]
 
     @property
-    def mag_counts(self) -> np.ndarray:
-        """(n, 3) magnetometer counts."""
-        return self.counts[:, 6:9]
+    def mag_counts(self) -> np.ndarray | None:
+        """(n, 3) magnetometer counts (None for a 6-axis sensor)."""
+        return self.counts[:, 6:9] if self.has_magnetometer else None
 
 
 @dataclass(frozen=True)
@@ -61,21 +85,18 @@ class Gap:
 
     sensor_id: int
     first_sample_index: int
-    """First missing sample on the common 40 Hz clock."""
+    """First missing sample on the sensor's clock (``SampleBlock.sample_index``)."""
     n_samples: int
-    """Missing samples (two per missing packet)."""
+    """Missing samples (two per missing WISP packet)."""
     n_corrupt_packets: int
     """Of the missing packets, how many arrived with a damaged body (frame check failed)."""
     host_t_s: float
     """Host time at which the gap was noticed."""
-
-    @property
-    def t_s(self) -> float:
-        return self.first_sample_index / SAMPLE_RATE_HZ
-
-    @property
-    def duration_s(self) -> float:
-        return self.n_samples / SAMPLE_RATE_HZ
+    t_s: float = field(kw_only=True)
+    """Sensor-clock time of the first missing sample, seconds from the session origin (as
+    ``SampleBlock.t_s``)."""
+    duration_s: float = field(kw_only=True)
+    """How much of the stream is missing, seconds."""
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import numpy as np
 from hmi.actions.engine import ActionEngine
 from hmi.actions.events import Event, EventKind
 from hmi.actions.pointer import PointerControl
-from hmi.calibration.apply import StreamCalibrator
+from hmi.calibration.apply import CALIBRATED_COLUMNS, StreamCalibrator
 from hmi.fusion.body import AngleStage
 from hmi.fusion.orientation import FusionStage
 from hmi.io.samples import StreamBatch
@@ -30,8 +30,7 @@ from hmi.live.freeze import FreezeSettings, GestureFreeze
 from hmi.profiles.sections import POINTER, SAFETY
 from hmi.recognition.recognizer import StreamRecognizer
 
-RECOGNISER_CHANNELS = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2",
-                       "gyro_x_dps", "gyro_y_dps", "gyro_z_dps"]
+RECOGNISER_CHANNELS = [*CALIBRATED_COLUMNS["accelerometer"], *CALIBRATED_COLUMNS["gyroscope"]]
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hmi.calibration.apply import CALIBRATED_COLUMNS
+from hmi.io.parts import GYRO_RANGE_DPS
 from hmi.recognition.features import FeatureSpec, resample, window_features
 
 READY_S = 2.0
 REST_S = 1.5
 MIN_MOVE_S = 0.25
 MIN_PEAK_DPS = 15.0
-SATURATED_DPS = 485.0
+SATURATED_DPS = 0.97 * GYRO_RANGE_DPS
 INCONSISTENT_FACTOR = 2.5
 SIMILAR_MARGIN = 0.8
 
@@ -139,8 +141,7 @@ def consistency_checks(features: dict[str, list[np.ndarray]]) -> dict[tuple[str,
     return out
 
 
-TAKE_CHANNELS = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps",
-                 "gyro_z_dps")
+TAKE_CHANNELS = (*CALIBRATED_COLUMNS["accelerometer"], *CALIBRATED_COLUMNS["gyroscope"])
 """The columns of a recorded take, after ``t_s`` (the dataset layout, docs/recognition.md)."""
 _MARGIN_S = 0.5
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -119,10 +120,7 @@ class ReplaySource:
 
 
 def _shift(obj, shift_s: float):
-    if isinstance(obj, SampleBlock):
-        return SampleBlock(obj.sensor_id, obj.sample_index, obj.t_s, obj.host_t_s + shift_s,
-                           obj.counts, obj.battery_v, obj.flags)
-    return type(obj)(**{**vars(obj), "host_t_s": obj.host_t_s + shift_s})
+    return dataclasses.replace(obj, host_t_s=obj.host_t_s + shift_s)
 
 
 def _counters_from(snapshots: list[dict]) -> StreamCounters | None:
