@@ -69,7 +69,9 @@ class OrientationBlock:
     q_wxyz: np.ndarray
     """(n, 4) float64 unit quaternion, sensor to earth (NWU), scalar first."""
     gyro_dps: np.ndarray
-    """(n, 3) float64 angular rate in the sensor frame with the filter's bias removed, deg/s."""
+    """(n, 3) float64 angular rate in the sensor frame, deg/s: the calibration stage's (its
+    bias tracker is the one bias estimate every later stage reads; VQF's own estimate stays
+    inside the filter's orientation)."""
     flags: np.ndarray
     """(n,) uint8 FLAG_* bits."""
     rate_hz: float = SAMPLE_RATE_HZ
@@ -144,7 +146,7 @@ class OrientationEstimator:
         q_nwu = q @ _ENU_TO_NWU_LEFT.T
         return OrientationBlock(
             sensor_id=block.sensor_id, t_s=block.t_s[keep], host_t_s=block.host_t_s[keep],
-            q_wxyz=q_nwu, gyro_dps=np.degrees(gyro - out["bias"]), flags=flags,
+            q_wxyz=q_nwu, gyro_dps=gyro_dps, flags=flags,
             rate_hz=block.rate_hz)
 
     def _stalled(self, values: np.ndarray) -> np.ndarray:
