@@ -314,3 +314,23 @@ def test_an_outside_magnetometer_recording_calibrates_as_accurately(tmp_path, ca
     best = m @ (u @ vt).T
     angle = np.degrees(np.arccos(np.clip(np.sum(best * truth / 48.0, 1) / np.linalg.norm(best, axis=1), -1, 1)))
     assert angle.mean() < 0.5
+
+
+def test_a_calibration_file_belongs_to_one_sensor(rig_files, tmp_path, capsys):
+    f, cal = rig_files, tmp_path / "cal.json"
+    assert run(capsys, "calibrate", "accel", f / "fix.csv", "--sensor", "4", "--out", cal)[0] == 0
+    before = cal.read_bytes()
+    code, _, err = run(capsys, "calibrate", "accel", f / "fix.csv", "--sensor", "2", "--force",
+                       "--out", cal)
+    assert code == 2 and "is sensor 4's calibration" in err and "is sensor 2" in err
+    assert cal.read_bytes() == before
+    out = tmp_path / "o.csv"
+    code, _, err = run(capsys, "calibrate", "apply", "--cal", cal, f / "fix.csv", "--sensor", "2",
+                       "--out", out)
+    assert code == 2 and "sensor 4's calibration" in err and not out.exists()
+    assert run(capsys, "calibrate", "apply", "--cal", cal, f / "fix.csv", "--sensor", "4",
+               "--out", out)[0] == 0
+    # an update in place keeps the version it replaced
+    assert run(capsys, "calibrate", "accel", f / "fix.csv", "--sensor", "4", "--model", "8",
+               "--force", "--out", cal)[0] == 0
+    assert (tmp_path / "cal.json.bak").read_bytes() == before

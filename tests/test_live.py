@@ -156,7 +156,8 @@ def test_an_unplugged_base_station_releases_the_drag(tmp_path, monkeypatch):
     assert any(e.kind == "safety" and "dropout" in e.why for e in events.recent)
 
 
-def test_sigterm_releases_everything(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_release_everything(tmp_path, signum):
     profile, actions = tmp_path / "drag.toml", tmp_path / "actions.jsonl"
     profile.write_text(DRAG)
     proc = subprocess.Popen([sys.executable, "-m", "hmi", "demo", "--output", "dry-run", "--profile", str(profile),
@@ -167,7 +168,7 @@ def test_sigterm_releases_everything(tmp_path):
         if actions.exists() and '"down": true' in actions.read_text():
             break
         time.sleep(0.1)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     ops, _ = _discrete(actions.read_text().splitlines())

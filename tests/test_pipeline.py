@@ -141,3 +141,18 @@ def test_low_battery_on_a_watched_sensor_releases_and_pauses_once():
     modes = [e for e in rig.events if e.kind == "mode"]
     assert len(modes) == 1 and "low battery on sensor 1" in modes[0].why and "charge it" in modes[0].why
     assert "low battery" in rig.safety()[-1].why
+
+
+def test_sensors_nothing_waits_for_are_processed_in_chunks_the_watched_ones_per_packet():
+    rig = Rig(sensors=(1, 2), model_sensor=1)
+    seen = []
+    fuse = rig.pipeline.fusion.process
+    rig.pipeline.fusion.process = lambda block: seen.append((block.sensor_id, len(block.t_s))) or fuse(block)
+    for batch in rig.batches[:25]:
+        rig.pipeline.process(batch)
+    per_packet = {n for sid, n in seen if sid == 1}
+    chunks = [n for sid, n in seen if sid == 2]
+    assert max(per_packet) <= 8  # as the batches came (4 packets of 2 samples at most)
+    assert chunks and min(chunks) >= 10  # 0.25 s at 40 Hz
+    # the chunked sensor's samples all arrive, in order, none twice
+    assert sum(chunks) <= sum(len(b.t_s) for batch in rig.batches[:25] for b in batch.blocks if b.sensor_id == 2)

@@ -318,3 +318,21 @@ def test_a_gesture_cut_mid_swing_at_the_window_end_is_not_yet_the_gesture():
     assert labels == ["rest"] * 10
     for f in feats:  # the cut gesture ends the window, still moving
         assert abs(f[0, -1]) > 0.4 * 60 * 0.5
+
+
+def test_training_checks_its_outputs_and_numbers_before_any_work(tmp_path, dataset):
+    def train(*extra):
+        return subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(dataset), *extra],
+                              capture_output=True, text=True, timeout=120)
+
+    proc = train("--out", str(tmp_path / "nowhere" / "m.onnx"))
+    assert proc.returncode == 2 and "no folder" in proc.stderr and "create it first" in proc.stderr
+    existing = tmp_path / "m.onnx"
+    existing.write_bytes(b"keep me")
+    proc = train("--out", str(existing))
+    assert proc.returncode == 2 and "exists already" in proc.stderr and "--force" in proc.stderr
+    assert existing.read_bytes() == b"keep me"
+    for bad in (("--members", "0"), ("--epochs", "0"), ("--epochs", "x")):
+        proc = train("--out", str(tmp_path / "n.onnx"), *bad)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "n.onnx").exists()

@@ -13,6 +13,7 @@ import torch
 
 from hmi import __version__
 from hmi.errors import HmiError
+from hmi.files import atomic_write
 from hmi.recognition.onnx_model import FORMAT, VERSION
 
 PARITY_TOLERANCE = 1e-4
@@ -67,9 +68,7 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings) -> l
         if os.path.exists(tmp):
             os.unlink(tmp)
     card = os.path.splitext(out)[0] + ".md"
-    with open(card + ".part", "w") as f:
-        f.write(model_card(out, contract, diff))
-    os.replace(card + ".part", card)
+    atomic_write(card, [model_card(out, contract, diff)])
     size_kb = os.path.getsize(out) / 1024
     return [f"{len(labels) - 1} gestures ({', '.join(labels[:-1])}) + rest; train accuracy "
             f"{summary['train_accuracy']:.3f}; {summary['seconds']} s",

@@ -15,6 +15,7 @@ own seeds. Deterministic for a given seed.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
@@ -24,6 +25,7 @@ import torch
 import torch.nn.functional as F
 
 from hmi.errors import HmiError
+from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
 from training.augment import AugmentSettings, augment
@@ -278,6 +280,16 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     return model, labels, x, summary
 
 
+def _at_least_one(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a whole number, e.g. 2") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("give 1 or more")
+    return value
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="hmi train", description="Train a gesture model "
                                      "from a dataset folder (docs/recognition.md) and export "
@@ -287,15 +299,19 @@ def main(argv=None) -> int:
     parser.add_argument("--channels", nargs="+", default=None,
                         help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--members", type=int, default=2, help="ensemble size (default 2)")
-    parser.add_argument("--epochs", type=int, default=TrainSettings.max_epochs,
+    parser.add_argument("--members", type=_at_least_one, default=2, help="ensemble size (default 2)")
+    parser.add_argument("--epochs", type=_at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
+    parser.add_argument("--force", action="store_true", help="replace MODEL.onnx (and its card) if they exist")
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from training.export import export_model
 
     try:
+        # the outputs are checked before half a minute of training, not after
+        check_output(args.out, force=args.force, inputs=[args.data])
+        check_output(os.path.splitext(args.out)[0] + ".md", force=args.force)
         data = load_dataset(args.data)
         available = data.channels
         if args.channels:

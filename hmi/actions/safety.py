@@ -65,10 +65,16 @@ class SafeOutput:
         (self.backend.key if kind == "key" else self.backend.button)(name, True, t_s)
         return True
 
-    def release(self, kind: str, name: str, t_s: float) -> None:
-        if self.held.pop((kind, name), None) is None:
-            return
+    def _send_release(self, kind: str, name: str, t_s: float) -> None:
         (self.backend.key if kind == "key" else self.backend.button)(name, False, t_s)
+
+    def release(self, kind: str, name: str, t_s: float) -> None:
+        """Let go of one key or button. It stays tracked until the backend has taken the
+        release: if the backend raises, :meth:`release_all` and :meth:`close` try again."""
+        if (kind, name) not in self.held:
+            return
+        self._send_release(kind, name, t_s)
+        self.held.pop((kind, name), None)
 
     def is_held(self, kind: str, name: str) -> bool:
         return (kind, name) in self.held
@@ -84,22 +90,43 @@ class SafeOutput:
             self.backend.move(dx_px, dy_px, t_s)
 
     def release_all(self, reason: str, t_s: float) -> list[str]:
-        """Let go of everything held, newest first; returns what was released."""
-        released, first_error = [], None
+        """Let go of everything held, newest first; returns what was released.
+
+        Every release is tried, each one, whatever the others do: a backend that raises
+        leaves its key tracked (reported, and tried again at the next release_all or at
+        close); an interrupt (a second Ctrl-C) is held back until every release was tried,
+        then raised. The first error is raised after all were tried."""
+        released, failed, first_error, interrupt = [], [], None, None
         for (kind, name) in reversed(list(self.held)):
-            self.held.pop((kind, name))
             try:
-                (self.backend.key if kind == "key" else self.backend.button)(name, False, t_s)
-                released.append(f"{kind} {name}")
+                self._send_release(kind, name, t_s)
             except Exception as exc:  # noqa: BLE001 - try every release, raise the first
                 first_error = first_error or exc
+                failed.append(f"{kind} {name}")
+                continue
+            except BaseException as exc:  # KeyboardInterrupt, SystemExit: finish first
+                interrupt = interrupt or exc
+                try:
+                    self._send_release(kind, name, t_s)
+                except BaseException:  # noqa: BLE001 - it stays tracked, tried again
+                    failed.append(f"{kind} {name}")
+                    continue
+            self.held.pop((kind, name), None)
+            released.append(f"{kind} {name}")
         try:
             self.backend.flush()
         except Exception as exc:  # noqa: BLE001
             first_error = first_error or exc
+        except BaseException as exc:
+            interrupt = interrupt or exc
         if released:
             self._report(Event(EventKind.SAFETY, t_s, what="released " + ", ".join(released),
                                why=reason))
+        if failed:
+            self._report(Event(EventKind.SAFETY, t_s, what="could not release " + ", ".join(failed),
+                               why=f"{reason}; the output refused ({first_error}): tried again at exit"))
+        if interrupt is not None:
+            raise interrupt
         if first_error is not None:
             raise first_error
         return released
@@ -112,8 +139,32 @@ class SafeOutput:
                 self._report(Event(EventKind.SAFETY, t_s, what=f"released {kind} {name}",
                                    why=f"held longer than max_hold_s ({self.settings.max_hold_s:g} s)"))
 
-    def close(self, reason: str, t_s: float) -> None:
+    def close(self, reason: str, t_s: float, attempts: int = 3) -> list[str]:
+        """The end: release everything (a failed release is tried up to ``attempts`` times),
+        then close the backend, which lets go of anything it still has down. Returns what
+        could not be released (reported as a safety event); interrupts are held back until
+        the backend was closed."""
+        error, interrupt = None, None
+        for _ in range(attempts):
+            try:
+                self.release_all(reason, t_s)
+                error = None
+                break
+            except Exception as exc:  # noqa: BLE001 - retried
+                error = exc
+            except BaseException as exc:
+                interrupt = interrupt or exc
+        stuck = [f"{kind} {name}" for kind, name in self.held]
         try:
-            self.release_all(reason, t_s)
-        finally:
             self.backend.close()
+        except BaseException as exc:  # noqa: BLE001 - reported below, interrupts re-raised
+            if not isinstance(exc, Exception):
+                interrupt = interrupt or exc
+            error = error or exc
+        if stuck:
+            self._report(Event(EventKind.SAFETY, t_s, what="still held at exit: " + ", ".join(stuck),
+                               why=f"the output refused to release ({error}); its close was asked "
+                               "to let go"))
+        if interrupt is not None:
+            raise interrupt
+        return stuck

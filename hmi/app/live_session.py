@@ -25,7 +25,7 @@ from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
 from hmi.actions.safety import SafeOutput, SafetySettings
 from hmi.app.data_home import user_paths
-from hmi.app.streaming import stream
+from hmi.app.streaming import stop_on_sigterm, stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
 from hmi.io.sources import Source
@@ -254,20 +254,23 @@ class LiveSession:
         gc.collect()
         gc.freeze()
         reason = "exit"
-        try:
-            stream(source, console=self.console, title="wisp-hmi", seconds=seconds,
-                   sinks=[self.step, *sinks], stop=self.stop, view=view, poll_s=_POLL_S,
-                   render=self._status)
-        except BaseException as exc:
-            reason = f"crash: {type(exc).__name__}: {exc}"
-            raise
-        finally:
+        # SIGTERM and SIGHUP stay caught until close has run: a signal during the cleanup
+        # (a 2-s reader join, a slow backend) must not kill the process with a key down
+        with stop_on_sigterm(self.stop):
             try:
-                self.built.output.close(reason, self.built.pipeline.engine.now_s)
+                stream(source, console=self.console, title="wisp-hmi", seconds=seconds,
+                       sinks=[self.step, *sinks], stop=self.stop, view=view, poll_s=_POLL_S,
+                       render=self._status)
+            except BaseException as exc:
+                reason = f"crash: {type(exc).__name__}: {exc}"
+                raise
             finally:
-                gc.unfreeze()
-                if self._hotkeys:
-                    self._hotkeys.stop()
+                try:
+                    self.built.output.close(reason, self.built.pipeline.engine.now_s)
+                finally:
+                    gc.unfreeze()
+                    if self._hotkeys:
+                        self._hotkeys.stop()
         return self.events
 
     def _status(self, _now_s: float) -> str | None:
@@ -306,6 +309,8 @@ class LiveSession:
         self._mtime = mtime
         old = self.built
         t = old.pipeline.engine.now_s
+        # released before anything is built: building (a model, calibrations) takes time
+        old.pipeline.engine.release_all("profile reload", t)
         try:
             profile = schema.load(self.profile_path)
             p = old.pipeline
@@ -317,7 +322,6 @@ class LiveSession:
             self.events(Event(EventKind.REJECTED, t, what="profile reload",
                               why=f"{exc}; the running profile stays in force"))
             return
-        old.pipeline.engine.release_all("profile reload", t)
         if keep:  # same sensors: the neutral pose and the mode carry over (new ones need both)
             new.pipeline.engine.waiting_for_neutral = old.pipeline.engine.waiting_for_neutral
             if not new.pipeline.engine.waiting_for_neutral:

@@ -40,15 +40,19 @@ class StreamResult:
 
 @contextmanager
 def stop_on_sigterm(stop: threading.Event):
-    """SIGTERM ends the loop like Ctrl-C does, so that logs are closed properly."""
+    """SIGTERM (and SIGHUP, the terminal closed, where there is one) ends the loop like Ctrl-C
+    does, so that logs are closed and keys released properly; while inside, those signals
+    only set ``stop`` - they never kill the process half-way through a cleanup."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    names = [s for s in (signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None]
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in names}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def stream(source: Source, *, console: Console, title: str, seconds: float | None = None,

@@ -285,7 +285,7 @@ class RestBiasTracker:
             self._history_t = np.empty(0)
         h = len(self._history_t)
         all_g = np.concatenate([self._history, g]) if h else g
-        if n <= _FEW and h == window - 1:
+        if n <= min(_FEW, window - 1) and h == window - 1:
             mean, still = self._few(g, window)
         else:
             mean, still = self._many(all_g, h, n, window)
@@ -308,7 +308,7 @@ class RestBiasTracker:
         keep = max(window - 1, 0)
         all_t = np.concatenate([self._history_t, t_s]) if h else t_s
         self._history_t, self._history = all_t[-keep:], all_g[-keep:]
-        self._sums = None if n > _FEW or h != window - 1 else self._sums
+        self._sums = None if n > min(_FEW, window - 1) or h != window - 1 else self._sums
         return out
 
     def _still(self, sd: np.ndarray) -> np.ndarray:
@@ -338,16 +338,15 @@ class RestBiasTracker:
             r = history - ref
             self._sums = [ref, r.sum(axis=0), (r * r).sum(axis=0), window, 0]
         ref, s1, s2, _, calls = self._sums
-        mean = np.empty((len(g), 3))
-        sd = np.empty((len(g), g.shape[1]))
-        kept = len(history)
-        for i, row in enumerate(g):
-            r = row - ref
-            m = (s1 + r) / window
-            sd[i] = np.sqrt(np.maximum((s2 + r * r) / window - m * m, 0.0))
-            mean[i] = m[:3] + ref[:3]
-            out = (history[i] if i < kept else g[i - kept]) - ref  # leaves the window
-            s1 = s1 + r - out
-            s2 = s2 + r * r - out * out
-        self._sums = [ref, s1, s2, window, calls + 1]
+        n = len(g)
+        r = g - ref
+        leaving = history[:n] - ref  # the oldest samples leave as the new ones come
+        c_in, c_out = np.cumsum(r, axis=0), np.cumsum(leaving, axis=0)
+        c_in2, c_out2 = np.cumsum(r * r, axis=0), np.cumsum(leaving * leaving, axis=0)
+        sum1 = s1 + c_in - (c_out - leaving)
+        sum2 = s2 + c_in2 - (c_out2 - leaving * leaving)
+        m = sum1 / window
+        sd = np.sqrt(np.maximum(sum2 / window - m * m, 0.0))
+        mean = m[:, :3] + ref[:3]
+        self._sums = [ref, s1 + c_in[-1] - c_out[-1], s2 + c_in2[-1] - c_out2[-1], window, calls + 1]
         return mean, self._still(sd)

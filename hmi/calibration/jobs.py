@@ -41,12 +41,26 @@ def _start_file(out: str, base: str | None) -> cf.WispCalibration:
     return cf.load_or_empty(out)
 
 
+def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> None:
+    """A calibration file belongs to one sensor: a recording of another is refused, both ids
+    named; a file that names none takes the recording's."""
+    if rec.sensor_id is None:
+        return
+    if cal.sensor_id is not None and int(cal.sensor_id) != int(rec.sensor_id):
+        raise CalibrationError(
+            f"{cal_path} is sensor {cal.sensor_id}'s calibration, but {rec_path} is sensor "
+            f"{rec.sensor_id}: use sensor {rec.sensor_id}'s file (or a new --out), or pick sensor "
+            f"{cal.sensor_id} with --sensor")
+    cal.sensor_id = rec.sensor_id
+
+
 def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
                     gravity_mps2: float, force: bool, base: str | None = None) -> list[str]:
     """``hmi calibrate accel``: find the still poses in one recording, fit the 8- and 9-parameter
     models, store the chosen one in the calibration file."""
     cal = _start_file(out, base)
     rec = read_recording(rec_path, sensor)
+    claim_sensor(cal, rec, base or out, rec_path)
     poses = find_poses(rec)
     coverage = check_poses(poses, rec_path, min_poses=9 if model == "9" else 8)
     fits = {"8": EightParameterCalibrator(gravity_mps2).fit(poses.mean_counts),
@@ -60,7 +74,6 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
             gravity_mps2=gravity_mps2, coverage=coverage,
             pose_residuals_mps2=chosen.residuals_mps2_.tolist(),
             compared={f.model: f.residual_rms_mps2 for f in fits.values()}))
-    cal.sensor_id = rec.sensor_id if rec.sensor_id is not None else cal.sensor_id
     cf.save(out, cal, "accelerometer", section, force)
     lines = [f"{coverage['n_poses']} still poses; {chosen.model}: residual "
              f"{chosen.residual_rms_mps2 * 1000:.2f} mm/s^2 RMS over the poses"]
@@ -79,6 +92,7 @@ def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
     acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
     if poses_path:
         rec = read_recording(poses_path, sensor)
+        claim_sensor(cal, rec, cal_path, poses_path)
         fit = PoseGyroCalibrator(acc).fit(rec)
         section = fit.calibration([poses_path])
         what = f"{fit.n_moves_} moves between still poses (no pendulum)"
@@ -87,6 +101,8 @@ def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
             raise CalibrationError("give pendulum runs (--run REC.csv ENC.csv, repeated) or "
                                    "--poses REC.csv for the equipment-free method")
         pendulum = [PendulumRun(read_recording(r, sensor), read_encoder(e)) for r, e in runs]
+        for (r, _), run in zip(runs, pendulum):
+            claim_sensor(cal, run.recording, cal_path, r)
         fit = PendulumCalibrator(acc).fit(pendulum)
         section = fit.calibration([p for run in runs for p in run])
         what = f"{len(runs)} pendulum runs"
@@ -101,6 +117,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
     the accelerometer's axes, and store it."""
     cal = _start_file(out, cal_path)
     rec = read_recording(rec_path, sensor)
+    claim_sensor(cal, rec, cal_path or out, rec_path)
     counts = rec.group("mag")
     fit = MinMaxCalibrator().fit(counts) if method == "minmax" else EllipsoidCalibrator().fit(counts)
     worst = max(fit.coverage_, key=fit.coverage_.get)
@@ -135,7 +152,6 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
         provenance=cf.provenance("run-time rotation", [rec_path], coverage_deg=coverage,
                                  alignment=alignment,
                                  sphere_coverage=getattr(fit, "sphere_coverage_", None)))
-    cal.sensor_id = rec.sensor_id if rec.sensor_id is not None else cal.sensor_id
     cf.save(out, cal, "magnetometer", section, force)
     worst = max(coverage, key=coverage.get)
     lines.insert(0, f"{fit.model}: |m| residual {fit.residual_rms:.4f} RMS; closest approach "
@@ -151,6 +167,7 @@ def apply_calibration(cal_path: str, in_path: str, out: str, *, sensor: int | No
     """``hmi calibrate apply``: a recording's columns plus the calibrated ones, written to ``out``."""
     cal = cf.load(cal_path)
     rec = read_recording(in_path, sensor)
+    claim_sensor(cal, rec, cal_path, in_path)
     arrays, notes = calibrate_recording(cal, rec)
     if not arrays:
         raise CalibrationError(f"nothing to calibrate: {cal_path} and {in_path} share no sensor")

@@ -112,10 +112,15 @@ def add_parsers(sub) -> None:
     rig.add_argument("--feedback", action="store_true",
                      help="hand: follow live coverage feedback (aim until within a degree)")
     rig.add_argument("--out", required=True, metavar="PREFIX")
+    rig.add_argument("--force", action="store_true", help="replace PREFIX.csv and the files beside it")
 
 
 def rig(args, _console) -> list[str]:
     from hmi.simulator.rig_files import write_rig
+
+    suffixes = [".csv", ".truth.csv", ".truth.json"] + ([".enc.csv"] if args.rig in ("pendulum", "gimbal") else [])
+    for suffix in suffixes:
+        check_output(args.out + suffix, force=args.force)
 
     return write_rig(args.rig, seed=args.seed, sensor=args.sensor, out=args.out,
                      orientation=args.orientation, mounting=args.mounting,

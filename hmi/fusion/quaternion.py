@@ -59,10 +59,11 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 def euler_zyx_deg(q: np.ndarray) -> np.ndarray:
     """``(n, 3)`` intrinsic Z-Y'-X'' angles (about Z, then the new Y, then the new X), degrees,
     as scipy's ``as_euler("ZYX", degrees=True)`` gives them (away from +-90 degrees about Y)."""
-    q = np.atleast_2d(q)
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    n = w * w + x * x + y * y + z * z  # tolerate a slightly non-unit input, as scipy does
-    about_z = np.arctan2(2.0 * (w * z + x * y), n - 2.0 * (y * y + z * z))
-    about_y = np.arcsin(np.clip(2.0 * (w * y - x * z) / n, -1.0, 1.0))
-    about_x = np.arctan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
-    return np.degrees(np.column_stack([about_z, about_y, about_x]))
+    w, x, y, z = np.asarray(q, dtype=float).reshape(-1, 4).T
+    yy = y * y
+    n = w * w + x * x + yy + z * z  # tolerate a slightly non-unit input, as scipy does
+    out = np.empty((len(w), 3))
+    out[:, 0] = np.arctan2(2.0 * (w * z + x * y), n - 2.0 * (yy + z * z))
+    out[:, 1] = np.arcsin(np.clip(2.0 * (w * y - x * z) / n, -1.0, 1.0))
+    out[:, 2] = np.arctan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + yy))
+    return np.degrees(out, out=out)

@@ -25,6 +25,7 @@ from hmi.actions.pointer import PointerControl
 from hmi.calibration.apply import CALIBRATED_COLUMNS, StreamCalibrator
 from hmi.fusion.body import AngleStage
 from hmi.fusion.orientation import FusionStage
+from hmi.io.recording import join_blocks
 from hmi.io.samples import StreamBatch
 from hmi.live.freeze import FreezeSettings, GestureFreeze
 from hmi.profiles.sections import POINTER, SAFETY
@@ -46,6 +47,10 @@ class PipelineSettings:
     low_battery_v: float = SAFETY.low_battery_v
     freeze_during_gestures: bool = POINTER.freeze_during_gestures
     freeze: FreezeSettings = FreezeSettings()
+    background_s: float = 0.25
+    """Sensors that neither the recogniser nor the pointer read are calibrated, fused and
+    angled in chunks this long (their watchdogs still run on every packet): nothing waits
+    for them, and a chunk costs what one packet costs."""
 
 
 class LivePipeline:
@@ -67,11 +72,11 @@ class LivePipeline:
         self._dropped_out: set[int] = set()
         self._low_battery = False
         self.freeze = GestureFreeze(settings.freeze)
-
-    @property
-    def watched(self) -> set[int]:
-        s = self.settings
-        return {s.model_sensor} | ({s.pointer_sensor} if s.pointer_sensor is not None else set())
+        s = settings
+        self.watched: frozenset[int] = frozenset(
+            {s.model_sensor} | ({s.pointer_sensor} if s.pointer_sensor is not None else set()))
+        """The sensors actions depend on: processed packet by packet, watched for dropouts."""
+        self._background: dict[int, list] = {}
 
     def process(self, batch: StreamBatch) -> None:
         for gap in batch.gaps:
@@ -95,8 +100,18 @@ class LivePipeline:
                 self._report(Event(EventKind.SAFETY, float(block.t_s[0]),
                                    what=f"sensor {sid} is back", why="data again"))
             self._battery(block)
-            self._block(block)
+            if sid in self.watched:
+                self._block(block)
+            else:
+                self._later(block)
         self._mark(float("nan"))
+
+    def _later(self, block) -> None:
+        waiting = self._background.setdefault(block.sensor_id, [])
+        waiting.append(block)
+        if block.t_s[-1] - waiting[0].t_s[0] >= self.settings.background_s:
+            self._background.pop(block.sensor_id)
+            self._block(join_blocks(waiting, block.sensor_id) if len(waiting) > 1 else block)
 
     def _battery(self, block) -> None:
         below = block.battery_v < self.settings.low_battery_v

@@ -35,3 +35,31 @@ class OutputBackend(Protocol):
     def flush(self) -> None: ...
 
     def close(self) -> None: ...
+
+
+class Pressed:
+    """What a backend has sent down and not yet up, so that its ``close`` lets go of it even
+    when the safety layer above could not (every backend's close releases what it pressed)."""
+
+    def __init__(self):
+        self._down: dict[tuple[str, str], float] = {}
+        self._last_t_s = 0.0
+
+    def note(self, kind: str, name: str, down: bool, t_s: float) -> None:
+        """A key or button op went out."""
+        self._last_t_s = t_s
+        if down:
+            self._down[(kind, name)] = t_s
+        else:
+            self._down.pop((kind, name), None)
+
+    def release_all(self, key, button) -> list[str]:
+        """Send every release still owed through ``key``/``button``; returns what failed."""
+        failed = []
+        for kind, name in reversed(list(self._down)):
+            try:
+                (key if kind == "key" else button)(name, False, self._last_t_s)
+            except Exception:  # noqa: BLE001 - the backend is closing; try the others
+                failed.append(f"{kind} {name}")
+        return failed
+

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from typing import TextIO
 
-from hmi.output.backend import DEFAULT_SCREEN_PX
+from hmi.output.backend import DEFAULT_SCREEN_PX, Pressed
 
 
 class DryRunOutput:
@@ -26,6 +26,7 @@ class DryRunOutput:
         self._out = stream
         self._moves = moves
         self.x_px, self.y_px = screen_px[0] // 2, screen_px[1] // 2
+        self._pressed = Pressed()
 
     def _write(self, t_s: float, op: str, **fields) -> None:
         record = {"t_s": round(t_s, 3), "op": op, **fields, "x_px": self.x_px, "y_px": self.y_px}
@@ -33,10 +34,12 @@ class DryRunOutput:
 
     def key(self, key: str, down: bool, t_s: float) -> None:
         self._write(t_s, "key", key=key, down=down)
+        self._pressed.note("key", key, down, t_s)
         self._out.flush()  # a key is worth a line on disk at once
 
     def button(self, button: str, down: bool, t_s: float) -> None:
         self._write(t_s, "button", button=button, down=down)
+        self._pressed.note("button", button, down, t_s)
         self._out.flush()
 
     def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
@@ -52,4 +55,5 @@ class DryRunOutput:
         self._out.flush()
 
     def close(self) -> None:
+        self._pressed.release_all(self.key, self.button)
         self.flush()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 
 from hmi.errors import OutputError
+from hmi.output.backend import Pressed
 
 _PYNPUT_KEYS = {
     "enter": "enter", "space": "space", "tab": "tab", "escape": "esc", "backspace": "backspace",
@@ -42,6 +43,7 @@ class PynputOutput:
         self._kb, self._mouse = keyboard.Controller(), mouse.Controller()
         self._Key, self._KeyCode, self._Button = keyboard.Key, keyboard.KeyCode, mouse.Button
         self.screen_px = _screen_size()
+        self._pressed = Pressed()
 
     def _resolve(self, key: str):
         if key in _PYNPUT_KEYS:
@@ -50,10 +52,12 @@ class PynputOutput:
 
     def key(self, key: str, down: bool, t_s: float) -> None:
         (self._kb.press if down else self._kb.release)(self._resolve(key))
+        self._pressed.note("key", key, down, t_s)
 
     def button(self, button: str, down: bool, t_s: float) -> None:
         b = getattr(self._Button, button)
         (self._mouse.press if down else self._mouse.release)(b)
+        self._pressed.note("button", button, down, t_s)
 
     def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
         self._mouse.move(dx_px, dy_px)
@@ -65,7 +69,7 @@ class PynputOutput:
         pass
 
     def close(self) -> None:
-        pass
+        self._pressed.release_all(self.key, self.button)
 
 
 def _screen_size() -> tuple[int, int]:

@@ -10,7 +10,7 @@ import os
 import string
 
 from hmi.errors import OutputError
-from hmi.output.backend import DEFAULT_SCREEN_PX
+from hmi.output.backend import DEFAULT_SCREEN_PX, Pressed
 
 DEVNODE = "/dev/uinput"
 _EVDEV = {
@@ -55,6 +55,7 @@ class UinputOutput:
             raise OutputError("python-evdev is not installed: pip install evdev") from None
         _check_devnode(devnode)
         self.screen_px = screen_px
+        self._pressed = Pressed()
         self._e = ecodes
         self._keys = {k: getattr(ecodes, v) for k, v in _EVDEV.items()}
         self._buttons = {k: getattr(ecodes, v) for k, v in _BUTTONS.items()}
@@ -79,9 +80,11 @@ class UinputOutput:
 
     def key(self, key: str, down: bool, t_s: float) -> None:
         self._emit(self._e.EV_KEY, self._keys[key], 1 if down else 0)
+        self._pressed.note("key", key, down, t_s)
 
     def button(self, button: str, down: bool, t_s: float) -> None:
         self._emit(self._e.EV_KEY, self._buttons[button], 1 if down else 0)
+        self._pressed.note("button", button, down, t_s)
 
     def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
         self._device.write(self._e.EV_REL, self._e.REL_X, int(dx_px))
@@ -94,4 +97,7 @@ class UinputOutput:
         pass
 
     def close(self) -> None:
-        self._device.close()
+        try:  # destroying the device releases too; say it explicitly first
+            self._pressed.release_all(self.key, self.button)
+        finally:
+            self._device.close()

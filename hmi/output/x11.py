@@ -9,6 +9,7 @@ physical mouse can still be used beside it.
 from __future__ import annotations
 
 from hmi.errors import OutputError
+from hmi.output.backend import Pressed
 
 _XNAMES = {
     "enter": "Return", "space": "space", "tab": "Tab", "escape": "Escape",
@@ -51,6 +52,7 @@ class X11Output:
         screen = self._display.screen()
         self.screen_px = (screen.width_in_pixels, screen.height_in_pixels)
         self._codes: dict[str, int] = {}
+        self._pressed = Pressed()
 
     def _keycode(self, key: str) -> int:
         code = self._codes.get(key)
@@ -67,11 +69,13 @@ class X11Output:
         kind = self._X.KeyPress if down else self._X.KeyRelease
         self._xtest.fake_input(self._display, kind, self._keycode(key))
         self._display.flush()
+        self._pressed.note("key", key, down, t_s)
 
     def button(self, button: str, down: bool, t_s: float) -> None:
         kind = self._X.ButtonPress if down else self._X.ButtonRelease
         self._xtest.fake_input(self._display, kind, _BUTTONS[button])
         self._display.flush()
+        self._pressed.note("button", button, down, t_s)
 
     def move(self, dx_px: int, dy_px: int, t_s: float) -> None:
         self._xtest.fake_input(self._display, self._X.MotionNotify, detail=True, x=dx_px, y=dy_px)
@@ -89,6 +93,7 @@ class X11Output:
 
     def close(self) -> None:
         try:
+            self._pressed.release_all(self.key, self.button)
             self._display.sync()
         finally:
             self._display.close()
