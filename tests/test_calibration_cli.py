@@ -84,6 +84,9 @@ def test_the_whole_procedure_on_the_rigs(rig_files, tmp_path, capsys):
                                                   "gyro_pendulum.png", "mag_coverage.png"}
     text = (report / "report.md").read_text()
     assert "| Gyro mean error (°/s) |" in text and "| Mag. mean error |" in text
+    code, _, err = run(capsys, "calibrate", "report", "--cal", cal, "--accel", f / "fix.csv",
+                       "--out", report)
+    assert code == 2 and "exists already" in err and (report / "report.md").read_text() == text
 
 
 def test_gyroscope_without_a_pendulum_from_the_command_line(rig_files, tmp_path, capsys):

@@ -98,6 +98,7 @@ def add_parsers(sub) -> None:
                    help=f"motorised gimbal runs, mountings {', '.join(GIMBAL_MOUNTINGS)}")
     p.add_argument("--sensor", type=int, default=None, metavar="ID")
     p.add_argument("--out", required=True, metavar="FOLDER")
+    p.add_argument("--force", action="store_true", help="replace a report already in FOLDER")
 
     rig = sub.add_parser("rig", help="simulated calibration rig runs as CSV files",
                          description="Runs one of the paper's calibration rigs with a simulated "
@@ -157,6 +158,9 @@ def calibrate(args, console) -> list[str]:
         return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)
     from hmi.calibration.report import write_report
 
+    check_output(args.out, folder=True, inputs=[args.cal])
+    if os.path.isdir(args.out):  # a report there already is replaced only with --force
+        check_output(os.path.join(args.out, "report.md"), force=args.force)
     return write_report(cal_path=args.cal, out=args.out, sensor=args.sensor,
                         accel_path=args.accel, runs=[tuple(r) for r in args.run],
                         mag_path=args.mag, gimbal=[tuple(g) for g in args.gimbal])
