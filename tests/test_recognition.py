@@ -336,3 +336,41 @@ def test_training_checks_its_outputs_and_numbers_before_any_work(tmp_path, datas
         proc = train("--out", str(tmp_path / "n.onnx"), *bad)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert not (tmp_path / "n.onnx").exists()
+
+
+@pytest.mark.parametrize("block", [1, 2, 7, 400])
+def test_the_live_grid_resamples_each_sample_once_as_a_whole_recording_would(block):
+    from hmi.recognition.recognizer import UniformGrid
+
+    rng = np.random.default_rng(9)
+    t = np.cumsum(rng.uniform(0.02, 0.03, 600))  # an irregular 40-Hz-ish stream
+    x = np.column_stack([np.sin(3 * t), rng.normal(0, 1, len(t))])
+    grid = UniformGrid(50.0, 2)
+    for a in range(0, len(t), block):
+        grid.add(t[a:a + block], x[a:a + block])
+        grid.forget_before(t[min(a + block, len(t)) - 1] - 4.0)
+    end = t[-1] - 0.013
+    w = grid.window(end, 175)
+    times = t[0] + (np.floor((end - t[0]) * 50 + 1e-6) - np.arange(174, -1, -1)) / 50
+    want = np.column_stack([np.interp(times, t, x[:, i]) for i in range(2)])
+    np.testing.assert_allclose(w, want, atol=1e-12)
+    assert grid.window(t[0] + 4.0, 175) is None  # forgotten (4 s kept)
+    # a long silence starts the grid afresh: no window reaches across it
+    grid.add(t[-1:] + 2.0, x[-1:])
+    assert grid.window(t[-1] + 2.0, 175) is None
+
+
+def test_the_recogniser_sees_the_same_windows_whatever_the_block_size(model_path, dataset):
+    from hmi.recognition.dataset import load_dataset
+    from hmi.recognition.onnx_model import GestureModel
+    from hmi.recognition.recognizer import recognize_recording
+
+    model = GestureModel(str(model_path))
+    rec = load_dataset(str(dataset)).streams[0].recording
+    runs = [recognize_recording(model, rec.t_s, rec.x, list(rec.channels), "s", block_s=b)
+            for b in (5.0, 0.05)]
+    (big_events, big), (small_events, small) = runs
+    assert len(big.window_times) > 500
+    np.testing.assert_allclose(big.window_times, small.window_times)
+    np.testing.assert_allclose(np.array(big.probabilities), np.array(small.probabilities), atol=1e-5)
+    assert [(e.t_s, e.label) for e in big_events] == [(e.t_s, e.label) for e in small_events]

@@ -16,6 +16,62 @@ from hmi.recognition.features import RecognitionError, resample, select_channels
 from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import PEAK_S, REST, GestureEvent, PostProcessor
 
+_MAX_GAP_S = 0.5
+"""A longer silence in the stream starts the resampling grid afresh (nothing is invented
+across it; the windows after it wait for a full window of new data)."""
+
+
+class UniformGrid:
+    """A stream resampled once, as it arrives, onto one uniform grid ``t0 + j / rate_hz``
+    (linear interpolation between the samples either side, across blocks): a fixed-length
+    window is then a slice, not a resampling of every window again."""
+
+    def __init__(self, rate_hz: float, n_columns: int):
+        self.rate_hz = rate_hz
+        self._t0: float | None = None
+        self._next = 0
+        self._first = 0
+        """Grid index of the first point kept."""
+        self._last: tuple[float, np.ndarray] | None = None
+        self.x = np.empty((0, n_columns))
+
+    def add(self, t_s: np.ndarray, x: np.ndarray) -> None:
+        """Samples in time order (finite)."""
+        if self._last is not None and t_s[0] - self._last[0] > _MAX_GAP_S:
+            self._t0, self._last = None, None
+        if self._t0 is None:
+            self._t0, self._next, self._first = float(t_s[0]), 0, 0
+            self.x = np.empty((0, x.shape[1]))
+        if self._last is not None:
+            t_s = np.concatenate([[self._last[0]], t_s])
+            x = np.vstack([self._last[1], x])
+        end = int(np.floor((t_s[-1] - self._t0) * self.rate_hz + 1e-6))
+        if end >= self._next:
+            times = self._t0 + np.arange(self._next, end + 1) / self.rate_hz
+            new = np.column_stack([np.interp(times, t_s, x[:, i]) for i in range(x.shape[1])])
+            self.x = np.vstack([self.x, new])
+            self._next = end + 1
+        self._last = (float(t_s[-1]), x[-1].copy())
+
+    def forget_before(self, t_s: float) -> None:
+        """Drop the grid points older than ``t_s`` (no window will reach back that far)."""
+        if self._t0 is None:
+            return
+        drop = int(np.floor((t_s - self._t0) * self.rate_hz)) - self._first
+        if drop > 0:
+            self.x = self.x[drop:]
+            self._first += drop
+
+    def window(self, end_s: float, n: int) -> np.ndarray | None:
+        """The ``n`` grid points at or before ``end_s`` (None where the grid lacks them)."""
+        if self._t0 is None:
+            return None
+        last = int(np.floor((end_s - self._t0) * self.rate_hz + 1e-6))
+        a, b = last - n + 1 - self._first, last + 1 - self._first
+        if a < 0 or b > len(self.x):
+            return None
+        return self.x[a:b]
+
 
 class StreamRecognizer:
     """Live recognition: feeds a sensor's calibrated samples into windows every hop, runs the ONNX
@@ -38,6 +94,10 @@ class StreamRecognizer:
         names = [model.spec.channels[i] for i in range(len(self._columns))]
         self._gyro = [i for i, name in enumerate(names) if name.startswith("gyro_") and name.endswith("_dps")]
         self._rest = model.labels.index(REST) if REST in model.labels else None
+        spec = model.spec
+        # fixed-length windows (every stream model): each sample resampled once, on one grid
+        self._grid = UniformGrid(spec.rate_hz, len(self._columns)) if spec.fixed_s > 0 else None
+        self._n_fixed = int(round(spec.fixed_s * spec.rate_hz))
 
     @property
     def rest_probabilities(self) -> list[tuple[float, float]]:
@@ -66,6 +126,8 @@ class StreamRecognizer:
             return []
         self._t = np.concatenate([self._t, t_s])
         self._x = np.vstack([self._x, x])
+        if self._grid is not None:
+            self._grid.add(np.asarray(t_s, dtype=float), x)
         if self._next_end is None:
             self._next_end = self._t[0] + self.model.window_s
         ends = []
@@ -75,6 +137,8 @@ class StreamRecognizer:
         events = self._windows(ends)
         cut = np.searchsorted(self._t, self._t[-1] - self.model.window_s - 1.0)
         self._t, self._x = self._t[cut:], self._x[cut:]
+        if self._grid is not None:
+            self._grid.forget_before(self._t[-1] - self.model.window_s - 1.0)
         return events
 
     def _windows(self, ends: list[float]) -> list[GestureEvent]:
@@ -83,10 +147,15 @@ class StreamRecognizer:
         spec = self.model.spec
         feats, used = [], []
         for end in ends:
-            sel = (self._t > end - self.model.window_s - 1e-9) & (self._t <= end + 1e-9)
-            if sel.sum() < 8:
-                continue  # a gap in the stream: no window
-            t, x = resample(self._t[sel], self._x[sel], spec.rate_hz)
+            if self._grid is not None:
+                x = self._grid.window(end, self._n_fixed)
+                if x is None:
+                    continue  # the stream's start, or just after a long gap: no full window
+            else:  # trimmed windows (a takes-only model): each window resampled on its own
+                sel = (self._t > end - self.model.window_s - 1e-9) & (self._t <= end + 1e-9)
+                if sel.sum() < 8:
+                    continue  # a gap in the stream: no window
+                _, x = resample(self._t[sel], self._x[sel], spec.rate_hz)
             feats.append(window_features(x, spec))
             used.append(end)
         if not feats:
