@@ -183,3 +183,11 @@ def test_run_says_what_is_missing(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("WISP_HMI_OUTPUT", "wayland")
     code, _, err = run(capsys, "run", "--profile", "head-mouse", "--source", "sim:")
     assert code == 2 and "unknown output 'wayland' (from WISP_HMI_OUTPUT)" in err
+
+
+def test_gesture_names_are_names(tmp_path, capsys):
+    for names, message in (("../escaped", "use letters, digits"), ("wave", "cannot perform wave")):
+        code, _, err = run(capsys, "record-gestures", "--simulate", "--fast", "--auto", "--sensor", "1",
+                           "--takes", "1", "--gestures", names, "--data", str(tmp_path / "ds"))
+        assert code == 2 and message in err
+    assert not (tmp_path / "ds").exists() and not (tmp_path / "escaped").exists()

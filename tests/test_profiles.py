@@ -191,3 +191,35 @@ def test_status_line_false_shows_no_status_line(tmp_path, monkeypatch):
         shown[on] = out.getvalue()
     assert "mode " in shown[True] and "held:" in shown[True]
     assert "held:" not in shown[False]
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: d / "missing.toml", "no profile"),
+    (lambda d: d, "is a folder: give a profile file"),
+    (lambda d: (d / "bin.toml").write_bytes(b"\xff\xfe\x00") and d / "bin.toml", "is not text (UTF-8)"),
+    (lambda d: (d / "t.toml").write_text("x = [") and d / "t.toml", "not valid TOML"),
+])
+def test_profile_commands_answer_bad_files_in_one_line(tmp_path, capsys, make, message):
+    target = make(tmp_path)
+    for step in ("show", "validate"):
+        code, _, err = run(capsys, "profile", step, target)
+        assert code == 2 and message in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1
+
+
+def test_profiles_are_found_by_name_as_run_finds_them_and_examples_are_not_edited(tmp_path, capsys,
+                                                                                  monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
+    code, out, _ = run(capsys, "profile", "show", "head-mouse")
+    assert code == 0 and "pointer.gain_px_per_deg" in out
+    example = EXAMPLES[0].read_bytes()
+    code, _, err = run(capsys, "profile", "set", "head-mouse", "pointer.gain_px_per_deg", "10")
+    assert code == 2 and "copy it into the user's profiles folder" in err
+    assert EXAMPLES[0].read_bytes() == example
+    mine = tmp_path / "users" / "default" / "profiles"
+    mine.mkdir(parents=True)
+    shutil.copy(Path(__file__).parent.parent / "profiles" / "head-mouse.toml", mine / "mine.toml")
+    before = (mine / "mine.toml").read_text()
+    code, _, _ = run(capsys, "profile", "set", "mine", "pointer.gain_px_per_deg", "10")
+    assert code == 0 and "gain_px_per_deg = 10" in (mine / "mine.toml").read_text()
+    assert (mine / "mine.toml.bak").read_text() == before  # the version it replaced is kept

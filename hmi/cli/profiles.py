@@ -8,6 +8,9 @@ def add_parsers(sub) -> None:
                        description="Profiles are TOML files (docs/profiles.md; examples in "
                        "profiles/). Errors name the file, line and field. 'set' keeps the "
                        "file's comments and only writes a valid profile.")
+    p.add_argument("--user", default="default",
+                   help="a profile named without a path is looked up in this user's profiles "
+                   "folder, then among the examples (default 'default')")
     steps = p.add_subparsers(dest="step", metavar="STEP", required=True)
     s = steps.add_parser("show", help="every setting in force, defaults included")
     s.add_argument("profile", metavar="PROFILE.toml")
@@ -24,19 +27,36 @@ def add_parsers(sub) -> None:
     s.add_argument("b", metavar="B.toml")
 
 
+def _find(name: str, user: str, *, to_edit: bool = False) -> str:
+    """A path as given, else a name looked up as ``hmi run`` does; an example that ships with
+    wisp-hmi is never edited in place."""
+    import os
+
+    from hmi import bundled
+    from hmi.app.live_session import resolve_profile
+    from hmi.errors import HmiError
+
+    path = name if os.path.exists(name) else resolve_profile(name, user)
+    if to_edit and os.path.dirname(os.path.abspath(path)) == str(bundled.profiles_folder()):
+        raise HmiError(f"{path} is an example that ships with wisp-hmi: copy it into the user's "
+                       "profiles folder (hmi paths) and change the copy")
+    return path
+
+
 def profile(args, _console) -> list[str]:
     from hmi.profiles import editing
     from hmi.profiles.schema import load
 
     if args.step == "show":
-        return editing.show(args.profile)
+        return editing.show(_find(args.profile, args.user))
     if args.step == "validate":
-        profile = load(args.profile)
-        return [f"{args.profile} is a valid profile ({profile['name']}): "
+        path = _find(args.profile, args.user)
+        profile = load(path)
+        return [f"{path} is a valid profile ({profile['name']}): "
                 f"{len(profile['sensors'])} sensors, {len(profile['bindings'])} bindings"]
     if args.step == "set":
-        return editing.set_value(args.profile, args.field, args.value)
-    return editing.diff(args.a, args.b)
+        return editing.set_value(_find(args.profile, args.user, to_edit=True), args.field, args.value)
+    return editing.diff(_find(args.a, args.user), _find(args.b, args.user))
 
 
 JOBS = {"profile": profile}

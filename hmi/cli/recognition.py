@@ -6,6 +6,7 @@ the other way round, and the runtime never imports torch)."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -62,6 +63,16 @@ def record_gestures(args, console) -> list[str]:
     gestures = [g.strip() for g in args.gestures.split(",") if g.strip()]
     if not gestures or "rest" in gestures:
         raise HmiError("--gestures names the gestures to record (rest is recorded anyway)")
+    for name in gestures:  # a label is a folder of the dataset: a plain name, nothing else
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]{0,31}", name):
+            raise HmiError(f"gesture name {name!r}: use letters, digits, '_' or '-' (at most 32)")
+    if args.simulate:
+        from hmi.simulator.gestures import GESTURES
+
+        unknown = [g for g in gestures if g not in GESTURES]
+        if unknown:
+            raise HmiError(f"the simulated user cannot perform {', '.join(unknown)}: choose from "
+                           f"{', '.join(GESTURES)}")
     slots = schedule(gestures, args.takes)
 
     def simulated():

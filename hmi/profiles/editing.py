@@ -7,7 +7,7 @@ import tomllib
 
 import tomlkit
 
-from hmi.files import atomic_write
+from hmi.files import replace_keeping_previous
 from hmi.profiles.schema import SECTIONS, ProfileError, load, validate
 
 _STEP = re.compile(r"^([a-z_]+)(?:\[(\d+)\])?$")
@@ -30,10 +30,11 @@ def flatten(profile: dict, prefix: str = "") -> dict[str, object]:
 
 def show(path: str) -> list[str]:
     """Every setting in force, defaults included (marked)."""
+    profile = load(path)  # every problem with the file is a one-line message from here
     with open(path, encoding="utf-8") as fh:
         given = flatten(tomllib.loads(fh.read()))
     return [f"{k} = {tomlkit.item(v).as_string()}" + ("" if k in given else "   # default")
-            for k, v in flatten(load(path)).items()]
+            for k, v in flatten(profile).items()]
 
 
 def diff(a: str, b: str) -> list[str]:
@@ -81,5 +82,5 @@ def set_value(path: str, dotted: str, value_text: str) -> list[str]:
     node[steps[-1]] = value
     text = tomlkit.dumps(doc)
     validate(tomllib.loads(text), text, path)  # raises before anything is written
-    atomic_write(path, [text])
+    replace_keeping_previous(path, [text])  # the version it replaced stays as PATH.bak
     return [f"{dotted}: {old!r} -> {value!r} in {path}"]

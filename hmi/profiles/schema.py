@@ -165,8 +165,13 @@ def load(path: str) -> dict:
             text = fh.read()
     except FileNotFoundError:
         raise ProfileError(f"no profile at {path}: check the path, or start from one in profiles/") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProfileError(f"cannot read {path} ({exc}): check the file") from None
+    except IsADirectoryError:
+        raise ProfileError(f"{path} is a folder: give a profile file (PROFILE.toml)") from None
+    except UnicodeDecodeError:
+        raise ProfileError(f"{path} is not text (UTF-8): give a profile file (PROFILE.toml)") from None
+    except OSError as exc:
+        raise ProfileError(f"cannot read {path} ({exc.strerror}): check the path and its "
+                           "permissions") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
