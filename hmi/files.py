@@ -3,9 +3,9 @@ never over an existing file unless the user asked (``--force``), never over one 
 command's own inputs.
 
 A command calls :func:`check_output` for each output right after parsing, before it reads
-or computes anything, and writes with :func:`write_output` (or :func:`atomic_write` after
-the check). Files a command exists to update in place (a calibration file that the
-procedures extend step by step, a profile that ``profile set`` edits) go through
+or computes anything, and writes with :func:`atomic_write`. Files a command exists to
+update in place (a calibration file that the procedures extend step by step, a profile that
+``profile set`` edits) go through
 :func:`replace_keeping_previous`, which keeps the previous version beside it as
 ``NAME.bak``.
 """
@@ -77,14 +77,6 @@ def atomic_write(path: str, chunks: Iterable[str | bytes], *, binary: bool = Fal
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-def write_output(path: str, chunks: Iterable[str | bytes], *, force: bool = False,
-                 inputs: Iterable[str] = (), binary: bool = False) -> str:
-    """:func:`check_output`, then :func:`atomic_write`."""
-    check_output(path, force=force, inputs=inputs)
-    atomic_write(path, chunks, binary=binary)
-    return path
 
 
 def backup_path(path: str) -> str:

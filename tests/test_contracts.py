@@ -54,10 +54,11 @@ def test_a_six_axis_signed_sensor_at_100_hz_turns_as_it_should():
     cal = WispCalibration(7, {"accelerometer": unit, "gyroscope": unit})
     calibrate, fuse = StreamCalibrator({7: cal}), FusionStage()
     q = []
-    for a in range(0, n_rest + n_turn, 2):  # live-sized blocks
-        block = _block(2, counts[a:a + 2])
-        block = SampleBlock(7, np.arange(a, a + 2), np.arange(a, a + 2) / 100.0, np.zeros(2), block.counts,
-                            block.battery_v, block.flags, channels=SIX_AXES, rate_hz=100.0)
+    for a in range(0, n_rest + n_turn, 2):  # live-sized blocks, 100 Hz on the sensor's clock
+        index = np.arange(a, a + 2)
+        block = SampleBlock(7, index, index / 100.0, np.zeros(2), counts[a:a + 2],
+                            np.full(2, 4.0, np.float32), np.zeros(2, np.uint8), channels=SIX_AXES,
+                            rate_hz=100.0)
         c = calibrate.process(block)
         assert c.mag_norm is None and c.rate_hz == 100.0
         out = fuse.process(c)

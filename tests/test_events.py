@@ -44,7 +44,6 @@ def test_the_schema_lists_every_field_and_only_the_set_ones_are_written():
         assert set(written) <= set(schema["properties"])
         for name, value in written.items():
             want = schema["properties"][name]["type"]
-            assert {"string": str, "number": (int, float), "boolean": bool}[want], name
             assert isinstance(value, {"string": str, "number": (int, float), "boolean": bool}[want])
 
 

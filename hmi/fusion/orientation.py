@@ -89,11 +89,6 @@ class OrientationBlock:
         return quaternion.to_rotation(self.q_wxyz)
 
 
-def to_wxyz(rotation: Rotation) -> np.ndarray:
-    """A scipy rotation as quaternions in (w, x, y, z) order."""
-    return quaternion.from_rotation(rotation)
-
-
 class OrientationEstimator:
     """One sensor's filter; feed it blocks in time order."""
 

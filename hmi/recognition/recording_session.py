@@ -82,17 +82,6 @@ def prompt_at(slots: list[Slot], t_s: float) -> str:
     return "done"
 
 
-@dataclass
-class TakeCheck:
-    """The problems found in one take (none: it is usable)."""
-
-    problems: list[str]
-
-    @property
-    def ok(self) -> bool:
-        return not self.problems
-
-
 def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
     """A take's own problems: too short, too little movement, clipped."""
     rate = np.linalg.norm(gyro_dps, axis=1)
