@@ -97,7 +97,7 @@ def test_gyroscope_without_a_pendulum_from_the_command_line(rig_files, tmp_path,
     assert code == 0 and "17 moves" in out
     # a pendulum fit is another method: it does not silently replace this one
     code, _, err = run(capsys, "calibrate", "gyro", "--cal", cal, *pendulum_args(rig_files), "--out", cal)
-    assert code == 2 and "made another way" in err and "--force" in err
+    assert code == 2 and "made another way" in err and "--keep-worse" in err
 
 
 def test_a_failed_fit_writes_nothing_and_a_worse_fit_keeps_the_old(rig_files, tmp_path, capsys):
@@ -117,8 +117,10 @@ def test_a_failed_fit_writes_nothing_and_a_worse_fit_keeps_the_old(rig_files, tm
                                                        for v in r.split(",")[1:]]) for r in head[1:]]
     noisy.write_text("\n".join(lines) + "\n")
     code, _, err = run(capsys, "calibrate", "accel", noisy, "--out", cal)
-    assert code == 2 and "worse than the one in" in err and cal.read_text() == before
-    code, _, _ = run(capsys, "calibrate", "accel", noisy, "--out", cal, "--force")
+    assert code == 2 and "worse than the stored one" in err and cal.read_text() == before
+    code, _, err = run(capsys, "calibrate", "accel", noisy, "--out", cal, "--force")
+    assert code == 2 and "--keep-worse" in err and cal.read_text() == before  # --force is for --out
+    code, _, _ = run(capsys, "calibrate", "accel", noisy, "--out", cal, "--keep-worse")
     assert code == 0 and cal.read_text() != before
 
 
@@ -335,5 +337,43 @@ def test_a_calibration_file_belongs_to_one_sensor(rig_files, tmp_path, capsys):
                "--out", out)[0] == 0
     # an update in place keeps the version it replaced
     assert run(capsys, "calibrate", "accel", f / "fix.csv", "--sensor", "4", "--model", "8",
-               "--force", "--out", cal)[0] == 0
+               "--keep-worse", "--out", cal)[0] == 0
     assert (tmp_path / "cal.json.bak").read_bytes() == before
+
+
+def test_a_fit_past_its_quality_limit_is_not_stored(rig_files, tmp_path, capsys):
+    f, cal = rig_files, tmp_path / "cal.json"
+    assert run(capsys, "calibrate", "accel", f / "fix.csv", "--out", cal)[0] == 0
+    before = cal.read_bytes()
+    # each run paired with another run's encoder file: the fit cannot describe the gyroscope
+    swapped = [x for k, j in ((0, 3), (3, 6), (6, 9), (9, 12), (12, 15), (15, 0))
+               for x in ("--run", f / f"p{k}.csv", f / f"p{j}.enc.csv")]
+    code, _, err = run(capsys, "calibrate", "gyro", "--cal", cal, *swapped, "--out", cal)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "past its limit 5 deg/s" in err and "encoder file from another run" in err
+    assert "--accept-poor-fit" in err and cal.read_bytes() == before
+    code, out, _ = run(capsys, "calibrate", "gyro", "--cal", cal, *swapped, "--out", cal,
+                       "--accept-poor-fit")
+    assert code == 0 and json.loads(cal.read_text())["gyroscope"]["residual_rms"] > 5
+
+
+def test_calibration_outputs_are_checked_before_any_work(rig_files, tmp_path, capsys):
+    f, cal, other = rig_files, tmp_path / "cal.json", tmp_path / "other.json"
+    assert run(capsys, "calibrate", "accel", f / "fix.csv", "--out", cal)[0] == 0
+    assert run(capsys, "calibrate", "accel", f / "fix.csv", "--model", "8", "--out", other)[0] == 0
+    kept = other.read_bytes()
+    # --cal A --out B: B is replaced only with --force (and then holds A's sections and the new fit)
+    code, _, err = run(capsys, "calibrate", "gyro", "--cal", cal, *pendulum_args(f), "--out", other)
+    assert code == 2 and "not the --cal file being extended" in err and other.read_bytes() == kept
+    assert run(capsys, "calibrate", "gyro", "--cal", cal, *pendulum_args(f), "--out", other,
+               "--force")[0] == 0
+    stored = json.loads(other.read_text())
+    assert stored["accelerometer"] == json.loads(cal.read_text())["accelerometer"]
+    assert "gyroscope" in stored
+    # never over an input, not even with --force
+    recording = (f / "fix.csv").read_bytes()
+    code, _, err = run(capsys, "calibrate", "accel", f / "fix.csv", "--out", f / "fix.csv", "--force")
+    assert code == 2 and "also an input" in err and (f / "fix.csv").read_bytes() == recording
+    with pytest.raises(SystemExit) as stop:
+        run(capsys, "calibrate", "accel", f / "fix.csv", "--gravity", "nan", "--out", cal)
+    assert stop.value.code == 2 and "local gravity" in capsys.readouterr().err

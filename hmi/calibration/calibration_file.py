@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hmi import __version__
+from hmi.calibration.quality import check_quality
 from hmi.errors import CalibrationError
 from hmi.files import replace_keeping_previous
 
@@ -127,24 +128,26 @@ def provenance(procedure: str, sources: list[str], **extra) -> dict:
             "sources": sources, "hmi_version": __version__, **extra}
 
 
-def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration,
-         force: bool = False) -> None:
-    """Store ``new`` as ``section`` of the file at path (other sections kept), atomically;
-    the previous version of the file is kept as ``PATH.bak``.
+def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration, *,
+         keep_worse: bool = False, accept_poor_fit: bool = False) -> None:
+    """Store ``new`` as ``section`` of ``cal`` and write it to ``path`` (other sections kept),
+    atomically; the previous version of the file is kept as ``PATH.bak``.
 
-    An existing section with a lower residual, or made by another method (whose residual
-    does not compare), is kept unless ``force``: a worse fit never replaces a better one by
-    accident."""
-    existing = load_or_empty(path).get(section) if os.path.exists(path) else None
-    if existing is not None and not force and existing.model != new.model:
+    A fit past its procedure's quality limit (:mod:`hmi.calibration.quality`) is refused
+    unless ``accept_poor_fit``. The section ``cal`` already holds (the file being extended) is
+    kept when it has a lower residual, or was made by another method (whose residual does not
+    compare), unless ``keep_worse``: a worse fit never replaces a better one by accident."""
+    check_quality(section, new.residual_rms, accept_poor_fit=accept_poor_fit)
+    existing = cal.get(section)
+    if existing is not None and not keep_worse and existing.model != new.model:
         raise CalibrationError(
-            f"{path} holds a {section} fit made another way ({existing.model}); the two "
-            "residuals do not compare: kept the old one; add --force to replace it")
-    if existing is not None and not force and new.residual_rms > existing.residual_rms:
+            f"the stored {section} fit was made another way ({existing.model}); the two "
+            "residuals do not compare: kept the old one; add --keep-worse to replace it")
+    if existing is not None and not keep_worse and new.residual_rms > existing.residual_rms:
         raise CalibrationError(
             f"the new {section} fit (residual {new.residual_rms:.4g} {new.unit}) is worse than "
-            f"the one in {path} ({existing.residual_rms:.4g}): kept the old one; add --force "
-            "to replace it anyway")
+            f"the stored one ({existing.residual_rms:.4g}): kept the old one; add --keep-worse "
+            "to store the new one anyway")
     cal.sections[section] = new
     # a calibration file is extended step by step in place: the version it had is kept
     replace_keeping_previous(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])

@@ -151,11 +151,7 @@ class PendulumCalibrator:
         errors = np.concatenate([e for e in self._errors(runs, prepared, self.matrix_)])
         self.residual_rms_dps_ = float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
         self.reference_error_dps_ = np.linalg.norm(errors, axis=1)
-        if self.residual_rms_dps_ > 20:
-            raise CalibrationError(
-                f"the gyroscope fit did not converge (residual {self.residual_rms_dps_:.1f} "
-                "deg/s): check that each run's encoder file belongs to it")
-        return self
+        return self  # whether the residual is good enough is the quality limit's to say
 
     def _pairs(self, run, prep, moving_only=True):
         fit, spline, gyro = prep

@@ -6,6 +6,7 @@ Each job returns the lines it wants printed; the command line prints them.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,20 +26,45 @@ from hmi.calibration.magnetometer import (
     align_to_accelerometer,
 )
 from hmi.calibration.recording_csv import read_encoder, read_recording
-from hmi.errors import CalibrationError
-from hmi.files import atomic_write
+from hmi.errors import CalibrationError, OutputFileError
+from hmi.files import atomic_write, check_output, same_file
 
 MAX_MISS_DEG = 25.0
 
 
-def _start_file(out: str, base: str | None) -> cf.WispCalibration:
-    """What the new file builds on: --cal when given, else the existing --out, else empty.
-    A file at --out that is not a calibration is never overwritten."""
-    if os.path.exists(out):
-        cf.load(out)  # raises if it is something else
-    if base:
+@dataclass(frozen=True)
+class Storing:
+    """How a procedure may store its fit: ``force`` replaces an existing ``--out`` that is not
+    the file being extended; ``keep_worse`` stores a fit worse than (or made another way than)
+    the stored one; ``accept_poor_fit`` stores one past its quality limit."""
+
+    force: bool = False
+    keep_worse: bool = False
+    accept_poor_fit: bool = False
+
+
+def start_file(out: str, base: str | None, inputs: list[str], storing: Storing) -> cf.WispCalibration:
+    """What the new file builds on: ``--cal`` when given, else the existing ``--out`` (the file
+    is extended in place, keeping its previous version). Checked before any work: ``--out``
+    is none of the inputs, its folder exists, and an existing ``--out`` that is not the file
+    being extended is replaced only with ``force``; a file there that is not a calibration
+    file is never taken for one."""
+    check_output(out, force=True, inputs=inputs)
+    extending = base is None or same_file(base, out)
+    if os.path.lexists(out) and not extending and not storing.force:
+        raise OutputFileError(f"{out} exists already and is not the --cal file being extended: "
+                              f"choose another --out, give --cal {out} to extend it, or add "
+                              "--force to replace it")
+    if base and not extending:
         return cf.load(base)
-    return cf.load_or_empty(out)
+    if os.path.exists(out):
+        try:
+            return cf.load(out)
+        except CalibrationError:
+            if not storing.force or base:
+                raise
+            return cf.WispCalibration()
+    return cf.load(base) if base else cf.WispCalibration()
 
 
 def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> None:
@@ -55,10 +81,10 @@ def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> 
 
 
 def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
-                    gravity_mps2: float, force: bool, base: str | None = None) -> list[str]:
+                    gravity_mps2: float, storing: Storing, base: str | None = None) -> list[str]:
     """``hmi calibrate accel``: find the still poses in one recording, fit the 8- and 9-parameter
     models, store the chosen one in the calibration file."""
-    cal = _start_file(out, base)
+    cal = start_file(out, base, [rec_path], storing)
     rec = read_recording(rec_path, sensor)
     claim_sensor(cal, rec, base or out, rec_path)
     poses = find_poses(rec)
@@ -74,7 +100,8 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
             gravity_mps2=gravity_mps2, coverage=coverage,
             pose_residuals_mps2=chosen.residuals_mps2_.tolist(),
             compared={f.model: f.residual_rms_mps2 for f in fits.values()}))
-    cf.save(out, cal, "accelerometer", section, force)
+    cf.save(out, cal, "accelerometer", section, keep_worse=storing.keep_worse,
+            accept_poor_fit=storing.accept_poor_fit)
     lines = [f"{coverage['n_poses']} still poses; {chosen.model}: residual "
              f"{chosen.residual_rms_mps2 * 1000:.2f} mm/s^2 RMS over the poses"]
     for f in fits.values():
@@ -85,10 +112,10 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
 
 
 def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
-                   sensor: int | None, force: bool, poses_path: str | None = None) -> list[str]:
+                   sensor: int | None, storing: Storing, poses_path: str | None = None) -> list[str]:
     """``hmi calibrate gyro``: fit the gyroscope against pendulum runs (or, with ``poses_path``,
     from still poses with moves between) and store it."""
-    cal = _start_file(out, cal_path)
+    cal = start_file(out, cal_path, [poses_path or "", *(p for run in runs for p in run)], storing)
     acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
     if poses_path:
         rec = read_recording(poses_path, sensor)
@@ -106,16 +133,17 @@ def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
         fit = PendulumCalibrator(acc).fit(pendulum)
         section = fit.calibration([p for run in runs for p in run])
         what = f"{len(runs)} pendulum runs"
-    cf.save(out, cal, "gyroscope", section, force)
+    cf.save(out, cal, "gyroscope", section, keep_worse=storing.keep_worse,
+            accept_poor_fit=storing.accept_poor_fit)
     return [f"{what}: residual {section.residual_rms:.3f} deg/s RMS",
             f"wrote the accelerometer and gyroscope calibration to {out}"]
 
 
 def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int | None,
-                  method: str, align_path: str | None, force: bool) -> list[str]:
+                  method: str, align_path: str | None, storing: Storing) -> list[str]:
     """``hmi calibrate mag``: fit the magnetometer (ellipsoid, or min/max), optionally aligned to
     the accelerometer's axes, and store it."""
-    cal = _start_file(out, cal_path)
+    cal = start_file(out, cal_path, [rec_path, align_path or ""], storing)
     rec = read_recording(rec_path, sensor)
     claim_sensor(cal, rec, cal_path or out, rec_path)
     counts = rec.group("mag")
@@ -152,7 +180,8 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
         provenance=cf.provenance("run-time rotation", [rec_path], coverage_deg=coverage,
                                  alignment=alignment,
                                  sphere_coverage=getattr(fit, "sphere_coverage_", None)))
-    cf.save(out, cal, "magnetometer", section, force)
+    cf.save(out, cal, "magnetometer", section, keep_worse=storing.keep_worse,
+            accept_poor_fit=storing.accept_poor_fit)
     worst = max(coverage, key=coverage.get)
     lines.insert(0, f"{fit.model}: |m| residual {fit.residual_rms:.4f} RMS; closest approach "
                  "to north per axis: " + ", ".join(f"{k} {v:.1f} deg" for k, v in coverage.items()))

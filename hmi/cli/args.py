@@ -26,6 +26,16 @@ def positive_seconds(text: str) -> float:
     return value
 
 
+def local_gravity(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give local gravity in m/s^2, e.g. 9.81") from None
+    if not 9.7 <= value <= 9.9:  # NaN fails too; Earth's surface spans 9.76-9.84
+        raise argparse.ArgumentTypeError("give local gravity from 9.7 to 9.9 m/s^2 (9.81 when unsure)")
+    return value
+
+
 def sample_rate(text: str) -> float:
     from hmi.io.samples import MAX_RATE_HZ, MIN_RATE_HZ
 

@@ -6,6 +6,7 @@ import argparse
 import os
 
 from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
+from hmi.cli.args import local_gravity, positive_seconds
 from hmi.errors import CalibrationError
 from hmi.files import check_output
 
@@ -30,7 +31,11 @@ def add_parsers(sub) -> None:
         p.add_argument("--sensor", type=int, default=None, metavar="ID",
                        help="which WISP, when the CSV has a sensor column with several")
         p.add_argument("--force", action="store_true",
-                       help="replace a stored fit even when the new one is worse")
+                       help="replace an existing --out that is not the --cal file being extended")
+        p.add_argument("--keep-worse", action="store_true",
+                       help="store the new fit even when the stored one is better or made another way")
+        p.add_argument("--accept-poor-fit", action="store_true",
+                       help="store a fit past its quality limit (docs/calibration.md)")
 
     p = steps.add_parser("accel", help="from still poses in one recording",
                          description="Finds the still poses in one continuous recording "
@@ -40,7 +45,7 @@ def add_parsers(sub) -> None:
     common(p)
     p.add_argument("--model", choices=("9", "8"), default="9",
                    help="9: bias, scale, non-orthogonality (default); 8: the paper's model")
-    p.add_argument("--gravity", type=float, default=9.81, metavar="MPS2",
+    p.add_argument("--gravity", type=local_gravity, default=9.81, metavar="MPS2",
                    help="local gravity in m/s^2 (default 9.81, the paper's)")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
 
@@ -66,7 +71,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--source", metavar="URL", default=None,
                    help="live: read this base station (or sim:, replay:FILE) while the sensor "
                    "is rotated, with per-axis coverage shown; needs --sensor")
-    p.add_argument("--seconds", type=float, default=90.0,
+    p.add_argument("--seconds", type=positive_seconds, default=90.0,
                    help="live: stop after this long (default 90; Ctrl-C stops earlier)")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
     p.add_argument("--method", choices=("ellipsoid", "minmax"), default="ellipsoid")
@@ -131,13 +136,16 @@ def rig(args, _console) -> list[str]:
 def calibrate(args, console) -> list[str]:
     from hmi.calibration import jobs
 
+    storing = jobs.Storing(force=getattr(args, "force", False),
+                           keep_worse=getattr(args, "keep_worse", False),
+                           accept_poor_fit=getattr(args, "accept_poor_fit", False))
     if args.step == "accel":
         return jobs.calibrate_accel(args.recording, args.out, sensor=args.sensor,
                                     model=args.model, gravity_mps2=args.gravity,
-                                    force=args.force, base=args.cal)
+                                    storing=storing, base=args.cal)
     if args.step == "gyro":
         return jobs.calibrate_gyro(args.cal, [tuple(r) for r in args.run], args.out,
-                                   sensor=args.sensor, force=args.force, poses_path=args.poses)
+                                   sensor=args.sensor, storing=storing, poses_path=args.poses)
     if args.step == "mag":
         recording = args.recording
         if args.source:
@@ -145,14 +153,18 @@ def calibrate(args, console) -> list[str]:
                 raise CalibrationError("live calibration needs --sensor ID (hmi demo shows the ids)")
             from hmi.app.guided import run_calibrate_mag_live
 
+            # both outputs checked before the user rotates the sensor for a minute and a half
+            csv_out = check_output(os.path.splitext(args.out)[0] + ".mag-rotation.csv",
+                                   force=args.force)
+            jobs.start_file(args.out, args.cal, [csv_out], storing)
             recording = run_calibrate_mag_live(
                 url=args.source, sensor=args.sensor, seconds=args.seconds,
-                csv_out=os.path.splitext(args.out)[0] + ".mag-rotation.csv", console=console)
+                csv_out=csv_out, console=console)
         elif recording is None:
             raise CalibrationError("give a recording of the rotation (REC.csv), or --source URL "
                                    "--sensor ID to record it live")
         return jobs.calibrate_mag(recording, args.cal, args.out, sensor=args.sensor,
-                                  method=args.method, align_path=args.align, force=args.force)
+                                  method=args.method, align_path=args.align, storing=storing)
     if args.step == "apply":
         check_output(args.out, force=args.force, inputs=[args.input, args.cal])
         return jobs.apply_calibration(args.cal, args.input, args.out, sensor=args.sensor)
