@@ -223,3 +223,71 @@ def test_profiles_are_found_by_name_as_run_finds_them_and_examples_are_not_edite
     code, _, _ = run(capsys, "profile", "set", "mine", "pointer.gain_px_per_deg", "10")
     assert code == 0 and "gain_px_per_deg = 10" in (mine / "mine.toml").read_text()
     assert (mine / "mine.toml.bak").read_text() == before  # the version it replaced is kept
+
+
+HEAD = Path(__file__).parent.parent / "profiles" / "head-mouse.toml"
+
+
+SET_ALSO = {"wink": ("bindings[1].gesture", "wink"), "blink": ("safety.pause_gesture", "blink"),
+            "entr": ("bindings[2].key", "entr")}
+"""Problems that ``profile set`` must refuse to write into a good profile, too."""
+
+
+@pytest.mark.parametrize("edit, message", [
+    (('gesture = "tilt"', 'gesture = "wink"'),
+     "bindings[1].gesture = 'wink': the model default.onnx knows circle, flick, nod, shake, tilt"),
+    (('pause_gesture = "shake"', 'pause_gesture = "blink"'), "safety.pause_gesture = 'blink'"),
+    (('key = "enter"', 'key = "entr"'), "unknown key 'entr'"),
+    (('[safety]', '[safety]\npause_hotkey = "ctrl+alt+pp"'), "safety.pause_hotkey: unknown key 'pp'"),
+    (('pause_gesture = "shake"', 'pause_gesture = ""\npause_hotkey = ""'),
+     "leaves the user no way to pause"),
+    (('sensor = 1\n\n[[bindings]]', 'sensor = 4\n\n[[bindings]]'), "[model] sensor = 4 is not in [[sensors]]"),
+    (('calibration = "calibrations/wisp-1.json"', 'calibration = "../../elsewhere/wisp-1.json"'),
+     "sensors[0].calibration = '../../elsewhere/wisp-1.json' leaves the user's data folder"),
+    (('calibration = "calibrations/wisp-1.json"', 'calibration = "/etc/passwd"'), "is an absolute path"),
+    (('path = "default"', 'path = "../other-user/models/m.onnx"'), "model.path = '../other-user"),
+    (('[safety]', '[feedback]\nevents_file = "/tmp/events.jsonl"\n\n[safety]'),
+     "feedback.events_file = '/tmp/events.jsonl' is an absolute path"),
+])
+def test_validate_and_set_check_everything_run_would(tmp_path, capsys, monkeypatch, edit, message):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    good = tmp_path / "good.toml"
+    good.write_text(HEAD.read_text())
+    bad = tmp_path / "bad.toml"
+    assert edit[0] in HEAD.read_text()
+    bad.write_text(HEAD.read_text().replace(edit[0], edit[1], 1))
+    code, _, err = run(capsys, "profile", "validate", bad)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    # hmi run refuses it the same way, before it opens any source or output
+    code, _, err = run(capsys, "run", "--profile", bad, "--source", "sim:", "--output", "dry-run",
+                       "--seconds", "1")
+    assert code == 2 and message in err, err
+    # profile set refuses to write the same problem into a good profile
+    word = next((w for w in SET_ALSO if w in edit[1]), None)
+    if word:
+        before = good.read_bytes()
+        code, _, err = run(capsys, "profile", "set", good, *SET_ALSO[word])
+        assert code == 2 and message.split(" = ")[-1].split(":")[0] in err and good.read_bytes() == before
+        assert not (tmp_path / "good.toml.bak").exists()
+
+
+def test_a_profile_waiting_for_its_model_says_the_gestures_were_not_checked(tmp_path, capsys,
+                                                                          monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path))
+    wrist = Path(__file__).parent.parent / "profiles" / "one-wrist.toml"
+    code, out, _ = run(capsys, "profile", "validate", wrist)
+    assert code == 0 and "does not exist yet (hmi train): the gesture names were not checked" in out
+    assert "pause: the hotkey ctrl+alt+p" in out
+
+
+def test_a_bare_name_is_the_users_profile_never_a_file_in_the_current_folder(tmp_path, capsys,
+                                                                             monkeypatch):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "head-mouse.toml").write_text("not = [a profile")
+    (tmp_path / "mine.toml").write_text(HEAD.read_text())
+    code, out, _ = run(capsys, "profile", "validate", "head-mouse")
+    assert code == 0 and str(HEAD.resolve().parent) in out  # the example, not ./head-mouse.toml
+    code, _, err = run(capsys, "profile", "validate", "mine")
+    assert code == 2 and "give ./mine" in err
+    assert run(capsys, "profile", "validate", "./mine.toml")[0] == 0

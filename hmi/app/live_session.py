@@ -13,7 +13,6 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from rich.console import Console
 
@@ -25,6 +24,7 @@ from hmi.actions.fatigue import FatigueTracker
 from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
 from hmi.actions.safety import SafeOutput, SafetySettings
 from hmi.app.data_home import user_paths
+from hmi.app.profile_check import check_profile
 from hmi.app.streaming import stop_on_sigterm, stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
@@ -38,16 +38,23 @@ _RELOAD_EVERY_S = 1.0
 
 
 def resolve_profile(name: str, user: str) -> str:
-    """A path, or a name in the user's profiles folder, or one of the bundled examples."""
-    candidates = [name, str(user_paths(user).folder / "profiles" / name),
-                  str(bundled.profiles_folder() / name)]
-    for c in candidates:
-        for path in (c, c + ".toml"):
-            if os.path.isfile(path):
-                return path
+    """A profile given with a path (``./p.toml``, ``profiles/p.toml``) is that file; one named
+    without a path is the user's (in their profiles folder, ``.toml`` optional), else one of the
+    bundled examples - never a file that happens to lie in the current folder."""
+    if os.path.dirname(name):
+        if os.path.exists(name):
+            return name  # what it is (a folder, not TOML) the loader says
+        raise HmiError(f"no profile {name}: check the path, or name a profile of the user's "
+                       "(hmi paths) or one of the examples")
+    for folder in (user_paths(user).folder / "profiles", bundled.profiles_folder()):
+        for candidate in (name, name + ".toml"):
+            if (folder / candidate).is_file():
+                return str(folder / candidate)
     examples = ", ".join(bundled.example_profiles())
-    raise HmiError(f"no profile {name!r} (looked in the current folder, the user's profiles "
-                   f"folder and the bundled ones: {examples})")
+    local = next((c for c in (name, name + ".toml") if os.path.isfile(c)), None)
+    here = f"; to use the file in this folder, give ./{local}" if local else ""
+    raise HmiError(f"no profile {name!r} among user {user}'s profiles "
+                   f"({user_paths(user).folder / 'profiles'}) or the examples ({examples}){here}")
 
 
 def latest_rom(user: str, site: str, rom_file: str = "latest") -> tuple[dict, str] | tuple[None, None]:
@@ -94,13 +101,13 @@ class Built:
             (self.pipeline.recognizer is not None)
 
 
-def _calibrations(profile: dict, user: str, simulated_seed: int | None):
+def _calibrations(profile: dict, paths: dict, simulated_seed: int | None):
     from hmi.calibration import calibration_file as cf
 
     cals, notes = {}, []
     for sensor in profile["sensors"]:
         sid = sensor["id"]
-        path = user_paths(user).folder / sensor["calibration"] if sensor["calibration"] else None
+        path = paths[sid]
         if path is not None and path.is_file():
             cals[sid] = cf.load(str(path))
         elif simulated_seed is not None:
@@ -132,34 +139,30 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     from hmi.recognition.onnx_model import GestureModel
     from hmi.recognition.recognizer import StreamRecognizer
 
-    notes = []
     sites = {s["id"]: s["site"] for s in profile["sensors"]}
     model_sensor = profile["model"]["sensor"]
     pointer_cfg, sens, safety = profile["pointer"], profile["sensitivity"], profile["safety"]
     pointer_sensor = pointer_cfg["sensor"] if pointer_cfg["mode"] != "off" else None
-    for what, sid in (("model", model_sensor), ("pointer", pointer_sensor)):
-        if sid is not None and sid not in sites:
-            raise HmiError(f"[{what}] sensor = {sid} is not in [[sensors]]: add it, or name one "
-                           f"of {sorted(sites)}")
+    running = stages[3] if stages is not None else None
+    # the same checks as profile validate; on a reload, against the running model's labels
+    check = check_profile(profile, user=user, simulated=simulated_seed is not None,
+                          labels=running.model.labels if running is not None else None)
+    notes: list[str] = []
     if stages is None:
-        cals, notes = _calibrations(profile, user, simulated_seed)
+        cals, notes = _calibrations(profile, check.calibration_paths, simulated_seed)
         mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
         fusion = FusionStage(FusionSettings(use_magnetometer=bool(mag)))
         angles = AngleStage({sid: SegmentAlignment.identity(BodySite.named(site))
                              for sid, site in sites.items()})
-        model_path = bundled.model_path() if profile["model"]["path"] == "default" else \
-            Path(user_paths(user).folder / profile["model"]["path"])
-        recognizer = StreamRecognizer(GestureModel(str(model_path)), RECOGNISER_CHANNELS,
-                                      f"sensor {model_sensor}", keep_history=False) \
-            if profile["bindings"] or safety["pause_gesture"] else None
+        recognizer = None
+        if profile["bindings"] or safety["pause_gesture"]:
+            recognizer = StreamRecognizer(GestureModel(str(check.model_path)), RECOGNISER_CHANNELS,
+                                          f"sensor {model_sensor}", keep_history=False)
+            if check.labels is None:  # the same check, now that the model is there
+                check = check_profile(profile, user=user, simulated=simulated_seed is not None,
+                                      labels=recognizer.model.labels)
         stages = (StreamCalibrator(cals), fusion, angles, recognizer)
     calibrator, fusion, angles, recognizer = stages
-    if recognizer is not None:
-        labels = set(recognizer.model.labels)
-        for b in profile["bindings"]:
-            if b["gesture"] not in labels:
-                raise HmiError(f"binding for {b['gesture']!r}: the model knows "
-                               f"{', '.join(sorted(labels))}; train it, or bind one of those")
     output = SafeOutput(backend, settings_from(SafetySettings, safety), events)
     gains = (pointer_cfg["gain_px_per_deg"],) * 2
     if sens["scale_from_rom"] and pointer_sensor is not None:

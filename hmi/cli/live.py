@@ -77,6 +77,7 @@ def demo(args, console: Console) -> int:
 
 def run(args, console: Console) -> int:
     from hmi.app.live_session import resolve_profile, run_live
+    from hmi.app.profile_check import check_profile
     from hmi.app.sources import open_source
     from hmi.feedback.events import EventStream, describe, json_lines_sink
     from hmi.output.choose import choose_name, open_output
@@ -84,12 +85,13 @@ def run(args, console: Console) -> int:
 
     path = resolve_profile(args.profile, args.user)
     profile = schema.load(path)
+    check = check_profile(profile, user=args.user, simulated=args.source.startswith("sim:"))
     name = choose_name(args.output)
     status = Console(stderr=True, soft_wrap=True) if name == "dry-run" else console
     backend = open_output(name, screen_px=args.screen)
     events = EventStream([lambda e: status.print(describe(e), markup=False, highlight=False)])
     files = []
-    events_path = args.events or profile["feedback"]["events_file"]
+    events_path = args.events or check.events_path
     if events_path:
         files.append(open(events_path, "a", encoding="utf-8"))
         events.add_sink(json_lines_sink(files[-1]))

@@ -36,7 +36,7 @@ def _find(name: str, user: str, *, to_edit: bool = False) -> str:
     from hmi.app.live_session import resolve_profile
     from hmi.errors import HmiError
 
-    path = name if os.path.exists(name) else resolve_profile(name, user)
+    path = resolve_profile(name, user)
     if to_edit and os.path.dirname(os.path.abspath(path)) == str(bundled.profiles_folder()):
         raise HmiError(f"{path} is an example that ships with wisp-hmi: copy it into the user's "
                        "profiles folder (hmi paths) and change the copy")
@@ -44,6 +44,7 @@ def _find(name: str, user: str, *, to_edit: bool = False) -> str:
 
 
 def profile(args, _console) -> list[str]:
+    from hmi.app.profile_check import check_profile
     from hmi.profiles import editing
     from hmi.profiles.schema import load
 
@@ -52,10 +53,13 @@ def profile(args, _console) -> list[str]:
     if args.step == "validate":
         path = _find(args.profile, args.user)
         profile = load(path)
+        check = check_profile(profile, user=args.user)
         return [f"{path} is a valid profile ({profile['name']}): "
-                f"{len(profile['sensors'])} sensors, {len(profile['bindings'])} bindings"]
+                f"{len(profile['sensors'])} sensors, {len(profile['bindings'])} bindings",
+                *check.notes]
     if args.step == "set":
-        return editing.set_value(_find(args.profile, args.user, to_edit=True), args.field, args.value)
+        return editing.set_value(_find(args.profile, args.user, to_edit=True), args.field, args.value,
+                                 check=lambda changed: check_profile(changed, user=args.user).notes)
     return editing.diff(_find(args.a, args.user), _find(args.b, args.user))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+from collections.abc import Callable
 
 import tomlkit
 
@@ -54,9 +55,11 @@ def _parse_value(text: str):
         return text  # a bare word: a string
 
 
-def set_value(path: str, dotted: str, value_text: str) -> list[str]:
+def set_value(path: str, dotted: str, value_text: str,
+              check: Callable[[dict], list[str]] | None = None) -> list[str]:
     """Set one field (e.g. pointer.gain_px_per_deg, bindings[0].key); the file keeps its
-    comments and layout, and is only replaced if the result is a valid profile."""
+    comments and layout, and is only replaced if the result is a valid profile and passes
+    ``check`` (the live session's own checks, given by the caller), whose notes are returned."""
     load(path)  # the file must be valid to begin with
     with open(path, encoding="utf-8") as fh:
         doc = tomlkit.parse(fh.read())
@@ -81,6 +84,7 @@ def set_value(path: str, dotted: str, value_text: str) -> list[str]:
     old = node.get(steps[-1], "<default>")
     node[steps[-1]] = value
     text = tomlkit.dumps(doc)
-    validate(tomllib.loads(text), text, path)  # raises before anything is written
+    changed = validate(tomllib.loads(text), text, path)  # raises before anything is written
+    notes = check(changed) if check is not None else []
     replace_keeping_previous(path, [text])  # the version it replaced stays as PATH.bak
-    return [f"{dotted}: {old!r} -> {value!r} in {path}"]
+    return [f"{dotted}: {old!r} -> {value!r} in {path}", *notes]
