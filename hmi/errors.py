@@ -39,3 +39,14 @@ class OutputError(HmiError):
 
 class OutputFileError(HmiError):
     """An output file cannot be written where it was asked for, or would replace something."""
+
+
+class SessionCut(HmiError):
+    """A guided session that ended before its plan was through (Ctrl-C, or the source ended):
+    ``kept`` says, line by line, what was kept; the command exits 130 when the user
+    interrupted it, else 2."""
+
+    def __init__(self, message: str, kept: list[str], interrupted: bool):
+        super().__init__(message)
+        self.kept = kept
+        self.interrupted = interrupted

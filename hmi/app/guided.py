@@ -13,7 +13,7 @@ from rich.console import Console
 from hmi.app.data_home import user_paths
 from hmi.app.sources import open_source
 from hmi.app.streaming import stream
-from hmi.errors import HmiError, SourceError
+from hmi.errors import HmiError, SessionCut, SourceError
 from hmi.files import atomic_write
 from hmi.io.sources import Source
 
@@ -63,7 +63,7 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AnatomicalAngles, BodySite, align_from_guided_step
     from hmi.fusion.orientation import FusionStage
-    from hmi.fusion.rom import axis_range, phase_at, phase_slices, protocol, save_rom
+    from hmi.fusion.rom import axis_range, complete_phases, phase_at, phase_slices, protocol, save_rom
 
     site = BodySite.named(site_name)
     phases = protocol(site.angle_names)
@@ -85,27 +85,45 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
         phase, left = phase_at(phases, now - start["t"])
         return f"[{phase.name}] {phase.prompt} ({left:4.1f} s)"
 
-    stream(source, console=console, title="range of motion", sinks=[collect], render=render,
-           seconds=sum(p.duration_s for p in phases) + 5.0)
+    result = stream(source, console=console, title="range of motion", sinks=[collect],
+                    render=render, seconds=sum(p.duration_s for p in phases) + 5.0)
     if not got:
+        if result.interrupted:
+            raise SessionCut("interrupted before any sample arrived", ["nothing kept"], True)
         raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
     t_s = np.concatenate([o.t_s for _, o in got])
     q = np.concatenate([o.q_wxyz for _, o in got])
     gyro = np.concatenate([o.gyro_dps for _, o in got])
     acc = np.concatenate([c.acc_mps2 for c, _ in got])
+    done = complete_phases(phases, t_s[-1] - t_s[0])
+    measured = [i for i, name in enumerate(site.angle_names) if f"range {name}" in done]
+    whole = len(measured) == len(site.angle_names)
+    why = (f"interrupted after {t_s[-1] - t_s[0]:.0f} s" if result.interrupted else
+           f"the source ended after {t_s[-1] - t_s[0]:.0f} s") + " of the session"
+    if not {"neutral", "align"} <= done or not measured:
+        raise SessionCut(f"{why}, before the neutral pose, the alignment move and one range "
+                         "were done: nothing kept; run hmi rom again", ["nothing kept"],
+                         result.interrupted)
     parts = phase_slices(phases, t_s)
     alignment = align_from_guided_step(site, acc[parts["neutral"]], gyro[parts["align"]], "Y")
     angles = AnatomicalAngles(alignment)
     angles.capture_neutral(q[parts["neutral"]])
     deg = angles.angles_deg(q)
     rate = 1.0 / np.median(np.diff(t_s))
-    ranges = [axis_range(name, deg[parts[f"range {name}"], i], rate)
-              for i, name in enumerate(site.angle_names)]
+    ranges = [axis_range(site.angle_names[i], deg[parts[f"range {site.angle_names[i]}"], i], rate)
+              for i in measured]
     folder = str(user_paths(user).ensure("rom"))
-    path, png = save_rom(folder, site.label, ranges, alignment.to_dict(), t_s, deg, site.angle_names)
+    path, png = save_rom(folder, site.label, ranges, alignment.to_dict(), t_s, deg, site.angle_names,
+                         complete=whole)
     lines = [f"{r.name:>10s}: {r.min_deg:+6.1f} to {r.max_deg:+6.1f} deg; comfortable "
              f"{r.comfortable_min_deg:+6.1f} to {r.comfortable_max_deg:+6.1f}" for r in ranges]
-    return [*lines, f"saved {path} and {png}"]
+    lines.append(f"saved {path} and {png}")
+    if not whole:
+        missing = [n for i, n in enumerate(site.angle_names) if i not in measured]
+        raise SessionCut(f"{why}: kept the range of {', '.join(r.name for r in ranges)} as a "
+                         f"partial session; not measured: {', '.join(missing)} (the pointer's gains "
+                         "use complete sessions only: run hmi rom again)", lines, result.interrupted)
+    return lines
 
 
 def run_record_gestures(*, source: Source, sensor: int, calibration, slots, folder: str,
@@ -114,7 +132,13 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
     warnings)`` returns 'keep', 'delete' or a new label for each take (faults: the take is
     unusable as recorded; warnings: it may not be what was meant)."""
     from hmi.calibration.apply import StreamCalibrator
-    from hmi.recognition.recording_session import cut_session, prompt_at, take_csv
+    from hmi.recognition.recording_session import (
+        complete_slots,
+        cut_session,
+        describe_slots,
+        prompt_at,
+        take_csv,
+    )
 
     calibrate = StreamCalibrator({sensor: calibration})
     got, start = [], {}
@@ -128,15 +152,18 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
     def render(now):
         return prompt_at(slots, now - start["t"]) if "t" in start else f"waiting for WISP {sensor}"
 
-    stream(source, console=console, title="recording gestures", sinks=[collect], render=render,
-           seconds=slots[-1].start_s + slots[-1].duration_s + 5.0)
+    result = stream(source, console=console, title="recording gestures", sinks=[collect],
+                    render=render, seconds=slots[-1].start_s + slots[-1].duration_s + 5.0)
     if not got:
+        if result.interrupted:
+            raise SessionCut("interrupted before any sample arrived", ["nothing kept"], True)
         raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
     t = np.concatenate([b.t_s for b in got])
-    cuts = cut_session(slots, t - t[0], np.concatenate([b.acc_mps2 for b in got]),
+    recorded = complete_slots(slots, t[-1] - t[0])
+    cuts = cut_session(recorded, t - t[0], np.concatenate([b.acc_mps2 for b in got]),
                        np.concatenate([b.gyro_dps for b in got]))
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    kept, dropped = 0, []
+    kept, dropped = [], []
     for cut in cuts:
         label = cut.slot.label
         if cut.slot.kind == "take":
@@ -149,10 +176,17 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
         os.makedirs(folder_of, exist_ok=True)
         name = f"{cut.slot.kind}-{stamp}-{cut.slot.index:02d}.csv"
         atomic_write(os.path.join(folder_of, name), take_csv(cut.t_s, cut.x))
-        kept += 1
-    lines = [f"kept {kept} recordings in {folder}"]
+        kept.append(os.path.join(label, name))
+    lines = [f"kept {len(kept)} recordings in {folder}" + (":" if kept else ""),
+             *(f"  {name}" for name in kept)]
     if dropped:
         lines += ["not kept (record them again with --gestures LABEL --takes N):", *dropped]
+    if len(recorded) < len(slots):
+        why = (f"interrupted after {t[-1] - t[0]:.0f} s" if result.interrupted else
+               f"the source ended after {t[-1] - t[0]:.0f} s") + " of the session"
+        missing = describe_slots(slots[len(recorded):])
+        raise SessionCut(f"{why}: not recorded: {missing}; the complete ones above are kept "
+                         "(record the rest in a new session)", lines, result.interrupted)
     return lines
 
 

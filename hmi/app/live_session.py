@@ -28,6 +28,7 @@ from hmi.app.profile_check import check_profile
 from hmi.app.streaming import stop_on_sigterm, stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
+from hmi.fusion.rom import PARTIAL
 from hmi.io.sources import Source
 from hmi.live.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.profiles import schema
@@ -72,7 +73,8 @@ def latest_rom(user: str, site: str, rom_file: str = "latest") -> tuple[dict, st
                            "run hmi rom, or set rom_file = \"latest\"")
         files = [str(path)]
     else:
-        files = sorted(glob.glob(str(folder / f"rom-{site}-*.json")))
+        files = sorted(f for f in glob.glob(str(folder / f"rom-{site}-*.json"))
+                       if not f.endswith(PARTIAL + ".json"))  # gains from complete sessions only
     if not files:
         return None, None
     try:

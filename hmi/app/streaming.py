@@ -36,6 +36,8 @@ class StreamResult:
     monitor: StreamMonitor
     source: Source
     elapsed_s: float
+    interrupted: bool = False
+    """Ctrl-C, SIGTERM or SIGHUP ended it (not its seconds, the source's end or the caller)."""
 
 
 @contextmanager
@@ -62,7 +64,9 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
     """Open source, poll it until done, show the live view; sinks get (batch, now_s).
     ``render(now_s)``, when given, draws the view instead of the per-sensor table (None: nothing
     to show)."""
+    own_stop = stop is None
     stop = stop or threading.Event()
+    interrupted = False
     monitor = StreamMonitor()
     source.open()
     t0 = clock()
@@ -94,14 +98,15 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
                         console.print(f"{now - t0:6.1f} s  {text}" if isinstance(text, str) else text)
                     last_view = now
     except KeyboardInterrupt:
-        pass
+        interrupted = True
     finally:
         if live:
             shown = render(clock()) if render else monitor.table(source.counters, clock(), title)
             live.update(shown if shown is not None else "")
             live.stop()
         source.close()
-    return StreamResult(monitor, source, clock() - t0)
+    # a stop nobody else holds was set by SIGTERM or SIGHUP
+    return StreamResult(monitor, source, clock() - t0, interrupted or (own_stop and stop.is_set()))
 
 
 def log_sink(writer: LogWriter, source: Source):

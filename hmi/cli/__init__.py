@@ -12,7 +12,7 @@ from rich.console import Console
 
 from hmi import __version__
 from hmi.cli import calibrate, fusion, live, profiles, recognition, streams
-from hmi.errors import HmiError
+from hmi.errors import HmiError, SessionCut
 
 DESCRIPTION = """\
 wisp-hmi turns small body movements, measured by WISP inertial sensors, into keyboard and
@@ -43,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     console = Console(soft_wrap=True)
     try:
         result = _handlers()[args.job](args, console)
+    except SessionCut as exc:  # what was kept first, then why it stopped
+        for line in exc.kept:
+            console.print(line, highlight=False, markup=False)
+        print(f"hmi {args.job}: {exc}", file=sys.stderr)
+        return 130 if exc.interrupted else 2
     except HmiError as exc:
         print(f"hmi {args.job}: {exc}", file=sys.stderr)
         return 2

@@ -18,6 +18,9 @@ from scipy.signal import find_peaks
 from hmi.files import atomic_write
 from hmi.io.figures import pyplot, save
 
+PARTIAL = "-partial"
+"""The file-name suffix of a partial (interrupted) ROM session."""
+
 
 @dataclass(frozen=True)
 class Phase:
@@ -50,6 +53,17 @@ def phase_at(phases: list[Phase], t_s: float) -> tuple[Phase, float]:
         if t_s < end:
             return phase, end - t_s
     return phases[-1], 0.0
+
+
+def complete_phases(phases: list[Phase], elapsed_s: float) -> set[str]:
+    """The phases a session that ran ``elapsed_s`` seconds (from its first sample) went
+    through whole."""
+    done, end = set(), 0.0
+    for phase in phases:
+        end += phase.duration_s
+        if end <= elapsed_s:
+            done.add(phase.name)
+    return done
 
 
 def phase_slices(phases: list[Phase], t_s: np.ndarray) -> dict[str, np.ndarray]:
@@ -89,12 +103,15 @@ def axis_range(name: str, angle_deg: np.ndarray, rate_hz: float) -> AxisRange:
 
 
 def save_rom(folder: str, site: str, ranges: list[AxisRange], alignment: dict,
-             t_s: np.ndarray, angles_deg: np.ndarray, names) -> tuple[str, str]:
-    """The ROM as JSON (and a plot beside it) in the user's rom folder."""
+             t_s: np.ndarray, angles_deg: np.ndarray, names, *, complete: bool = True) -> tuple[str, str]:
+    """The ROM as JSON (and a plot beside it) in the user's rom folder. A partial session (an
+    interrupted one: some axes only) is ``rom-SITE-STAMP-partial.json``, which the pointer's
+    gains never come from."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    path = f"{folder}/rom-{site}-{stamp}.json"
+    path = f"{folder}/rom-{site}-{stamp}{'' if complete else PARTIAL}.json"
     atomic_write(path, [json.dumps({"format": "wisp-hmi rom", "version": 1, "site": site,
                                     "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                                    "complete": complete,
                                     "axes": [asdict(r) for r in ranges],
                                     "alignment": alignment}, indent=2) + "\n"])
     fig, ax = pyplot().subplots(figsize=(10, 4))

@@ -172,6 +172,28 @@ def cut_session(slots: list[Slot], t_s: np.ndarray, acc_mps2: np.ndarray,
             for slot, ts, xs in parts]
 
 
+def complete_slots(slots: list[Slot], elapsed_s: float) -> list[Slot]:
+    """The slots a session that ran ``elapsed_s`` seconds (from its first sample) recorded
+    whole, margins included: what an interrupted session can keep."""
+    return [s for s in slots if s.start_s + s.duration_s + _MARGIN_S <= elapsed_s]
+
+
+def describe_slots(slots: list[Slot]) -> str:
+    """``nod takes 1-3, shake take 1, rest, activity``: slots named as a therapist would."""
+    parts: dict[tuple[str, str], list[int]] = {}
+    for s in slots:
+        parts.setdefault((s.kind, s.label), []).append(s.index + 1)
+    out = []
+    for (kind, label), numbers in parts.items():
+        if kind != "take":
+            out.append(kind)
+        elif len(numbers) == 1:
+            out.append(f"{label} take {numbers[0]}")
+        else:
+            out.append(f"{label} takes {', '.join(map(str, numbers))}")
+    return ", ".join(out)
+
+
 def take_csv(t_s: np.ndarray, x: np.ndarray) -> list[str]:
     """A take as the dataset's CSV lines (header first)."""
     return ["t_s," + ",".join(TAKE_CHANNELS) + "\n",
