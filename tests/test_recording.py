@@ -154,3 +154,34 @@ def test_sigterm_closes_the_log_cleanly(tmp_path):
     log = read_log(str(log_path))
     assert log.damaged_bytes == 0 and log.blocks
     assert log.counters  # the closing counters record was written
+
+
+def test_a_record_that_cannot_open_its_source_leaves_no_file(tmp_path, capsys):
+    from hmi.cli import main
+
+    log = tmp_path / "session.wlog"
+    code = main(["record", "--source", str(tmp_path / "no-such-port"), "--out", str(log), "--seconds", "1"])
+    assert code == 2 and "no serial port" in capsys.readouterr().err and not log.exists()
+    # and one there already is left alone, even with --force
+    log.write_bytes(b"earlier recording")
+    code = main(["record", "--source", str(tmp_path / "no-such-port"), "--out", str(log),
+                 "--seconds", "1", "--force"])
+    assert code == 2 and log.read_bytes() == b"earlier recording"
+    log.unlink()
+    # the retry is not blocked: it records
+    assert main(["record", "--source", "sim:?wisps=2", "--out", str(log), "--seconds", "1.5"]) == 0
+    progress = [line for line in capsys.readouterr().out.splitlines() if " link " in line]
+    assert progress[-1].endswith("link receiving")  # once data flows, not "waiting"
+
+
+def test_replay_ends_with_the_totals_the_export_agrees_with(tmp_path, capsys):
+    from hmi.cli import main
+
+    capture = tmp_path / "c.cap"
+    assert main(["simulate", "--wisps", "2", "--seconds", "10", "--out", str(capture)]) == 0
+    assert main(["export", str(capture), "--csv", str(tmp_path / "c.csv")]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(capture), "--fast"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    rows = len((tmp_path / "c.csv").read_text().splitlines()) - 1
+    assert last.startswith(f"replayed {capture}: {rows} samples from 2 WISPs; packets ok {rows // 2},")

@@ -60,15 +60,22 @@ def stop_on_sigterm(stop: threading.Event):
 def stream(source: Source, *, console: Console, title: str, seconds: float | None = None,
            sinks: list[Callable] = (), clock: Callable[[], float] = time.monotonic,
            stop: threading.Event | None = None, view: bool = True,
-           render: Callable | None = None, poll_s: float = _POLL_S) -> StreamResult:
+           render: Callable | None = None, poll_s: float = _POLL_S,
+           on_open: Callable[[], None] | None = None) -> StreamResult:
     """Open source, poll it until done, show the live view; sinks get (batch, now_s).
     ``render(now_s)``, when given, draws the view instead of the per-sensor table (None: nothing
-    to show)."""
+    to show). ``on_open()`` runs once the source has opened, before the first poll."""
     own_stop = stop is None
     stop = stop or threading.Event()
     interrupted = False
     monitor = StreamMonitor()
-    source.open()
+    try:
+        source.open()
+        if on_open is not None:
+            on_open()
+    except BaseException:
+        source.close()
+        raise
     t0 = clock()
     live = Live(console=console, refresh_per_second=4, transient=False) \
         if view and console.is_terminal else None
@@ -122,30 +129,43 @@ def default_recording_path(user: str) -> str:
 
 def run_record(*, url: str, out: str | None, user: str, seconds: float | None, force: bool,
                console: Console) -> StreamResult:
-    """Read a source and log everything it gives."""
-    path = out or default_recording_path(user)
+    """Read a source and log everything it gives. The log is created once the source has
+    opened: a source that cannot be opened leaves no file behind (and an existing one, even
+    with ``force``, untouched)."""
+    from hmi.files import check_output
+
+    path = check_output(out, force=force) if out else default_recording_path(user)
     source = open_source(url)
-    writer = LogWriter(path, source=url, overwrite=force)
-    try:
+    writers: list[LogWriter] = []
+
+    def start_log() -> None:
+        writers.append(LogWriter(path, source=url, overwrite=force))
         console.print(f"recording {url} to {path}; Ctrl-C stops")
+
+    def write(batch, now) -> None:
+        writers[0].write(batch, now, source.counters)
+
+    try:
         result = stream(source, console=console, title=f"recording {url}", seconds=seconds,
-                        sinks=[log_sink(writer, source)])
+                        sinks=[write], on_open=start_log)
     finally:
-        writer.close(source.counters, time.monotonic())
+        if writers:
+            writers[0].close(source.counters, time.monotonic())
     console.print(f"recorded {result.elapsed_s:.1f} s to {path}: "
-                  f"{result.monitor.summary(source.counters, time.monotonic())}")
+                  f"{result.monitor.totals(source.counters)}")
     return result
 
 
 def run_replay(*, path: str, fast: bool, console: Console, view: bool = True) -> StreamResult:
     """Play a log or a byte capture back through the stream loop, in real time or as fast as
-    possible."""
+    possible; ends with the whole replay's totals."""
     source = open_source(f"replay:{path}", realtime=not fast)
     result = stream(source, console=console, title=f"replay of {path}", view=view)
     damaged = getattr(source, "damaged_bytes", 0)
     if damaged:
         console.print(f"{damaged} bytes of {path} could not be read (the recording was "
                       "interrupted or damaged); everything else was replayed")
+    console.print(f"replayed {path}: {result.monitor.totals(source.counters)}")
     return result
 
 

@@ -39,6 +39,7 @@ class StreamMonitor:
         self._last_gyro: dict[int, tuple[int, int, int]] = {}
         self.link = "waiting"
         self.gaps_seen = 0
+        self.samples_seen = 0
 
     def update(self, batch: StreamBatch, now_s: float) -> None:
         for block in batch.blocks:
@@ -47,6 +48,9 @@ class StreamMonitor:
             self._last_gyro[block.sensor_id] = tuple(int(v) for v in block.gyro_counts[-1])
         for link in batch.links:
             self.link = link.kind
+        if batch.blocks and self.link == "waiting":  # a source without a link (sim:, replay:)
+            self.link = "receiving"
+        self.samples_seen += sum(len(b) for b in batch.blocks)
         self.gaps_seen += len(batch.gaps)
         for q in self._arrivals.values():
             while q and q[0][0] < now_s - self._window_s:
@@ -89,6 +93,17 @@ class StreamMonitor:
         return (f"link {self.link} - {counters.bytes_in} bytes in, {counters.bytes_discarded} "
                 f"discarded, {counters.frames_corrupt} damaged frames rejected - "
                 f"{len(counters.sensors)} WISPs at {SAMPLE_RATE_HZ:.0f} Hz expected")
+
+    def totals(self, counters: StreamCounters) -> str:
+        """The whole session in one line (the end of a record or a replay): samples and
+        packets, without the moving rates."""
+        sensors = counters.sensors.values()
+        ok = sum(c.packets_ok for c in sensors)
+        lost = sum(c.packets_lost for c in sensors)
+        corrupt = sum(c.packets_corrupt for c in sensors)
+        return (f"{self.samples_seen} samples from {len(counters.sensors)} WISPs; packets ok {ok}, "
+                f"lost {lost}, corrupt {corrupt}; {self.gaps_seen} gaps; bytes discarded "
+                f"{counters.bytes_discarded}")
 
     def summary(self, counters: StreamCounters, now_s: float) -> str:
         rows = self.rows(counters, now_s)
