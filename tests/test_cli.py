@@ -5,6 +5,7 @@ import errno
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ from hmi.io.serial_port import open_error_message
 
 
 def run(capsys, *argv):
-    code = main(list(argv))
+    code = main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -191,3 +192,51 @@ def test_gesture_names_are_names(tmp_path, capsys):
                            "--takes", "1", "--gestures", names, "--data", str(tmp_path / "ds"))
         assert code == 2 and message in err
     assert not (tmp_path / "ds").exists() and not (tmp_path / "escaped").exists()
+
+
+@pytest.fixture(scope="module")
+def two_wisp_export(tmp_path_factory):
+    """A 2-WISP capture exported with both sensors' calibrations (a CSV with a sensor column)."""
+    d = tmp_path_factory.mktemp("two")
+    for sid in (1, 2):
+        assert main(["rig", "fixture", "--sensor", str(sid), "--out", str(d / f"fx{sid}")]) == 0
+        cal = str(d / f"cal{sid}.json")
+        assert main(["calibrate", "accel", str(d / f"fx{sid}.csv"), "--sensor", str(sid), "--out", cal]) == 0
+        assert main(["calibrate", "gyro", "--cal", cal, "--poses", str(d / f"fx{sid}.csv"),
+                     "--sensor", str(sid), "--out", cal]) == 0
+    assert main(["simulate", "--wisps", "2", "--seconds", "10", "--out", str(d / "m.cap")]) == 0
+    assert main(["export", str(d / "m.cap"), "--csv", str(d / "m.csv"), "--cal", str(d / "cal1.json"),
+                 "--cal", str(d / "cal2.json")]) == 0
+    return d
+
+
+def _commands(d, out):
+    model = str(Path(__file__).parent.parent / "models" / "default.onnx")
+    return {"fuse": ["fuse", str(d / "m.csv"), "--out", out],
+            "recognize": ["recognize", "--model", model, "--input", str(d / "m.csv"), "--out", out],
+            "calibrate apply": ["calibrate", "apply", "--cal", str(d / "cal1.json"), str(d / "m.csv"),
+                                "--out", out]}
+
+
+@pytest.mark.parametrize("command", ["fuse", "recognize", "calibrate apply"])
+def test_sensor_picks_one_wisp_the_same_way_in_every_command(two_wisp_export, tmp_path, capsys, command):
+    d, out = two_wisp_export, str(tmp_path / "out.csv")
+    argv = _commands(d, out)[command]
+    capsys.readouterr()
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and "holds sensors 1, 2: choose one with --sensor ID" in err
+    code, _, err = run(capsys, *argv, "--sensor", "3")
+    assert code == 2 and "has no rows of sensor 3: it holds 1, 2" in err and not Path(out).exists()
+    code, _, err = run(capsys, *argv, "--sensor", "1")
+    assert code == 0, err
+    if command != "recognize":  # one output row per row of sensor 1
+        assert len(Path(out).read_text().splitlines()) - 1 == 400
+
+
+def test_export_sensor_writes_only_that_sensor(two_wisp_export, tmp_path, capsys):
+    d = two_wisp_export
+    code, _, _ = run(capsys, "export", d / "m.cap", "--csv", tmp_path / "two.csv", "--sensor", "2")
+    rows = (tmp_path / "two.csv").read_text().splitlines()[1:]
+    assert code == 0 and len(rows) == 400 and {r.split(",")[1] for r in rows} == {"2"}
+    code, _, err = run(capsys, "export", d / "m.cap", "--csv", tmp_path / "x.csv", "--sensor", "5")
+    assert code == 2 and "no samples of sensor 5: it holds 1, 2" in err and not (tmp_path / "x.csv").exists()

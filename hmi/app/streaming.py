@@ -185,10 +185,18 @@ def load_samples(path: str):
 
 
 def run_export(*, path: str, csv_path: str, console: Console,
-               cal_paths: list[str] = ()) -> int:
+               cal_paths: list[str] = (), sensors: list[int] = ()) -> int:
     """Write a log or a byte capture as CSV (one row per sample), with calibrated columns for the
-    sensors whose calibration files are given; returns the number of rows."""
+    sensors whose calibration files are given; ``sensors``: only theirs (default every sensor).
+    Returns the number of rows."""
     blocks, damaged = load_samples(path)
+    if sensors:
+        present = sorted({b.sensor_id for b in blocks})
+        missing = sorted(set(sensors) - set(present))
+        if missing:
+            raise HmiError(f"{path} has no samples of sensor {', '.join(map(str, missing))}: it holds "
+                           f"{', '.join(map(str, present)) or 'none'}")
+        blocks = [b for b in blocks if b.sensor_id in set(sensors)]
     columns, extra = (), None
     if cal_paths:
         from hmi.calibration import calibration_file as cf
@@ -199,7 +207,7 @@ def run_export(*, path: str, csv_path: str, console: Console,
             cal = cf.load(cal_path)
             if cal.sensor_id is None:
                 raise HmiError(f"{cal_path} does not say which sensor it is for: calibrate "
-                               "with --sensor ID, or export that sensor alone")
+                               "again with --sensor ID")
             cals[int(cal.sensor_id)] = cal
         columns, extra, notes = calibrated_columns(blocks, cals)
         for note in notes:

@@ -118,26 +118,33 @@ def check_time(path: str, t_s: np.ndarray) -> None:
                                "time and remove repeated samples")
 
 
+def rows_of_sensor(path: str, header: list[str], rows: list, sensor: int | None) -> tuple[list, int | None]:
+    """The rows of one sensor, the same way for every command that reads a recording: a file
+    with a ``sensor`` column of several ids (as ``hmi export`` writes) needs ``--sensor``; with
+    one id, that is the sensor. A file without the column is one sensor's (``sensor``, if given,
+    names it). Returns the rows and the sensor's id (None when nothing says)."""
+    if "sensor" not in header:
+        return rows, sensor
+    col = header.index("sensor")
+    ids = sorted({r[col].strip() for r in rows if len(r) > col}, key=lambda v: (len(v), v))
+    if sensor is None:
+        if len(ids) > 1:
+            raise CalibrationError(f"{path} holds sensors {', '.join(ids)}: choose one with "
+                                   "--sensor ID")
+        return rows, int(ids[0]) if len(ids) == 1 and ids[0].isdigit() else None
+    picked = [r for r in rows if len(r) > col and r[col].strip() == str(sensor)]
+    if not picked:
+        raise CalibrationError(f"{path} has no rows of sensor {sensor}: it holds {', '.join(ids)}")
+    return picked, sensor
+
+
 def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     """Read a raw-count recording; ``sensor`` picks one WISP from a multi-sensor file."""
     header, rows = read_table(path)
     if not header or header[0] != "t_s":
         raise CalibrationError(f"{path}: the first column must be t_s (seconds), not "
                                f"{header[0] if header else 'nothing'!r}")
-    sensor_id = sensor
-    if "sensor" in header:
-        col = header.index("sensor")
-        ids = sorted({r[col].strip() for r in rows if len(r) > col})
-        if sensor is None and len(ids) > 1:
-            raise CalibrationError(f"{path} holds sensors {', '.join(ids)}: choose one with "
-                                   "--sensor ID")
-        if sensor is not None:
-            rows = [r for r in rows if len(r) > col and r[col].strip() == str(sensor)]
-            if not rows:
-                raise CalibrationError(f"{path} has no rows of sensor {sensor}: it holds "
-                                       f"{', '.join(ids)}")
-        elif len(ids) == 1 and ids[0].isdigit():
-            sensor_id = int(ids[0])
+    rows, sensor_id = rows_of_sensor(path, header, rows, sensor)
     present = [c for c in CHANNELS if c in header]
     if not present:
         raise CalibrationError(f"{path} has none of the raw columns {', '.join(CHANNELS)}: "

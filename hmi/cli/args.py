@@ -65,6 +65,24 @@ def screen_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def sensor_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a sensor id, a whole number such as 1") from None
+    if not 0 <= value <= 254:
+        raise argparse.ArgumentTypeError("give a sensor id from 0 to 254")
+    return value
+
+
+def add_sensor_option(p: argparse.ArgumentParser, required: bool = False) -> None:
+    """``--sensor ID``, the same in every command that reads a recording: which sensor's rows
+    of a file that holds several (a ``sensor`` column, as ``hmi export`` writes)."""
+    p.add_argument("--sensor", type=sensor_id, default=None, required=required, metavar="ID",
+                   help="which sensor" + ("" if required else ", when the recording holds several "
+                                          "(a sensor column, as hmi export writes)"))
+
+
 def add_sim_options(p: argparse.ArgumentParser, default_wisps: int) -> None:
     """--wisps, --seed, --loss, --corrupt: the simulated base station's settings."""
     p.add_argument("--wisps", type=wisp_count, default=default_wisps, metavar="N",

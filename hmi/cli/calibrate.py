@@ -6,7 +6,7 @@ import argparse
 import os
 
 from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
-from hmi.cli.args import local_gravity, positive_seconds
+from hmi.cli.args import add_sensor_option, local_gravity, positive_seconds
 from hmi.errors import CalibrationError
 from hmi.files import check_output
 
@@ -28,8 +28,7 @@ def add_parsers(sub) -> None:
 
     def common(p, out_help="calibration file to write (other sections in it are kept)"):
         p.add_argument("--out", required=True, metavar="CAL.json", help=out_help)
-        p.add_argument("--sensor", type=int, default=None, metavar="ID",
-                       help="which WISP, when the CSV has a sensor column with several")
+        add_sensor_option(p)
         p.add_argument("--force", action="store_true",
                        help="replace an existing --out that is not the --cal file being extended")
         p.add_argument("--keep-worse", action="store_true",
@@ -87,7 +86,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--cal", required=True, metavar="CAL.json")
     p.add_argument("input", metavar="IN.csv")
     p.add_argument("--out", required=True, metavar="OUT.csv")
-    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    add_sensor_option(p)
     p.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
 
     p = steps.add_parser("report", help="a Table-1-style report with plots",
@@ -101,7 +100,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--gimbal", nargs=3, action="append", default=[],
                    metavar=("MOUNTING", "REC.csv", "ENC.csv"),
                    help=f"motorised gimbal runs, mountings {', '.join(GIMBAL_MOUNTINGS)}")
-    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    add_sensor_option(p)
     p.add_argument("--out", required=True, metavar="FOLDER")
     p.add_argument("--force", action="store_true", help="replace a report already in FOLDER")
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hmi.cli.args import sample_rate
+from hmi.cli.args import add_sensor_option, sample_rate
 from hmi.fusion.body import BodySite
 
 SITES = tuple(s.label for s in BodySite)
@@ -16,7 +16,7 @@ def add_parsers(sub) -> None:
     p.add_argument("input", metavar="IN.csv")
     p.add_argument("--out", required=True, metavar="OUT.csv")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")
-    p.add_argument("--sensor", type=int, default=None, metavar="ID")
+    add_sensor_option(p)
     p.add_argument("--force", action="store_true", help="replace OUT.csv if it exists")
     p.add_argument("--rate", type=sample_rate, default=None, metavar="HZ",
                    help="sample rate (default: from t_s)")
@@ -30,7 +30,7 @@ def add_parsers(sub) -> None:
                        "three times. Reports the range per axis and stores it (with a plot) "
                        "in the user's rom folder.")
     p.add_argument("--source", metavar="URL", help="the base station (or replay:FILE)")
-    p.add_argument("--sensor", type=int, required=True, metavar="ID")
+    add_sensor_option(p, required=True)
     p.add_argument("--site", choices=SITES[1:], default="head")
     p.add_argument("--cal", metavar="CAL.json", help="the sensor's calibration")
     p.add_argument("--user", default="default")

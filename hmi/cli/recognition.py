@@ -10,6 +10,7 @@ import re
 import subprocess
 import sys
 
+from hmi.cli.args import add_sensor_option
 from hmi.errors import HmiError
 
 
@@ -34,6 +35,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.onnx")
     p.add_argument("--input", required=True, metavar="STREAM.csv")
     p.add_argument("--out", required=True, metavar="EVENTS.csv")
+    add_sensor_option(p)
     p.add_argument("--force", action="store_true", help="replace EVENTS.csv if it exists")
 
 
@@ -46,7 +48,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--data", required=True, metavar="DATASET", help="dataset folder (added to)")
     p.add_argument("--gestures", required=True, help="comma-separated names, e.g. nod,shake")
     p.add_argument("--takes", type=int, default=5, help="takes per gesture (default 5)")
-    p.add_argument("--sensor", type=int, required=True, metavar="ID")
+    add_sensor_option(p, required=True)
     p.add_argument("--source", metavar="URL")
     p.add_argument("--cal", metavar="CAL.json")
     p.add_argument("--auto", action="store_true",
@@ -161,7 +163,7 @@ def recognize(args, _console) -> list[str]:
 
     check_output(args.out, force=args.force, inputs=[args.input, args.model])
     model = GestureModel(args.model)
-    rec = read_csv_recording(args.input)
+    rec = read_csv_recording(args.input, args.sensor)
     events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), args.input)
     atomic_write(args.out, ["t_s,label,confidence\n",
                             *(f"{e.t_s:.3f},{e.label},{e.confidence:.3f}\n" for e in events)])

@@ -3,7 +3,7 @@ and ``paths``."""
 
 from __future__ import annotations
 
-from hmi.cli.args import add_sim_options, positive_seconds
+from hmi.cli.args import add_sim_options, positive_seconds, sensor_id
 from hmi.files import check_output
 from hmi.io.protocol import MAX_WISPS
 
@@ -60,6 +60,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--cal", action="append", default=[], metavar="CAL.json",
                    help="add calibrated columns (acc_*_mps2, gyro_*_dps, mag_*_norm) for the "
                    "sensor this file calibrates; repeat for more sensors")
+    p.add_argument("--sensor", type=sensor_id, action="append", default=[], metavar="ID",
+                   help="only this sensor's rows; repeat for more (default: every sensor)")
     p.add_argument("--force", action="store_true", help="replace OUT if it exists")
 
     sub.add_parser("ports", help="list the serial ports of this computer",
@@ -112,7 +114,8 @@ def export(args, console) -> None:
     from hmi.app.streaming import run_export
 
     check_output(args.csv, force=args.force, inputs=[args.file, *args.cal])
-    run_export(path=args.file, csv_path=args.csv, console=console, cal_paths=args.cal)
+    run_export(path=args.file, csv_path=args.csv, console=console, cal_paths=args.cal,
+               sensors=args.sensor)
 
 
 def ports(_args, _console) -> list[str]:

@@ -12,7 +12,7 @@ import numpy as np
 
 from hmi.calibration import calibration_file as cf
 from hmi.calibration.apply import CALIBRATED_COLUMNS, CalibratedBlock, calibrate_recording
-from hmi.calibration.recording_csv import check_time, read_recording, read_table
+from hmi.calibration.recording_csv import check_time, read_recording, read_table, rows_of_sensor
 from hmi.errors import HmiError
 from hmi.files import atomic_write
 from hmi.fusion.body import AnatomicalAngles, BodySite, SegmentAlignment
@@ -45,8 +45,12 @@ def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
     if header[0] != "t_s":
         raise HmiError(f"{path}: the first column must be t_s (seconds)")
     if all(c in header for c in (*acc, *gyro)):
+        rows, _ = rows_of_sensor(path, header, rows, sensor)
         names = ["t_s", *acc, *gyro] + ([*mag] if all(c in header for c in mag) else [])
         v = _lenient(path, header, rows, names)
+        if mag[0] in v and all(np.isnan(v[c]).all() for c in mag):
+            for c in mag:  # empty columns (an export where this sensor has no magnetometer fit)
+                del v[c]
         t_s = v["t_s"]
         if np.isnan(t_s).any():
             raise HmiError(f"{path}: some t_s values are missing: every row needs its time")

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hmi.calibration.recording_csv import check_time, numeric_columns, read_table
+from hmi.calibration.recording_csv import check_time, numeric_columns, read_table, rows_of_sensor
 from hmi.errors import CalibrationError
 from hmi.recognition.features import RecognitionError
 
@@ -74,13 +74,16 @@ class GestureDataset:
         return [c for c in recs[0].channels if c in common]
 
 
-def read_csv_recording(path: str) -> Recording:
-    """Read a CSV recording (``t_s`` then channels); errors name the file and line."""
+def read_csv_recording(path: str, sensor: int | None = None) -> Recording:
+    """Read a CSV recording (``t_s`` then channels; one sensor's rows, picked as every command
+    picks them); errors name the file and line."""
     try:
         header, rows = read_table(path)
         if header[0] != "t_s":
             raise RecognitionError(f"{path}: the first column must be t_s (seconds)")
-        names = [h for h in header[1:] if h and h not in ("label", "sensor")]
+        rows, _ = rows_of_sensor(path, header, rows, sensor)
+        names = [h for i, h in enumerate(header) if i and h and h not in ("label", "sensor")
+                 and any(len(r) > i and r[i].strip() for r in rows)]  # empty columns left out
         values = numeric_columns(path, header, rows, ["t_s", *names])
         check_time(path, values["t_s"])
     except CalibrationError as exc:  # the CSV readers' messages already say what to do
