@@ -65,6 +65,16 @@ def screen_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def take_count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a number of takes, e.g. 5") from None
+    if not 1 <= value <= 50:
+        raise argparse.ArgumentTypeError("give 1 to 50 takes per gesture (3 or more to train)")
+    return value
+
+
 def sensor_id(text: str) -> int:
     try:
         value = int(text)

@@ -10,7 +10,7 @@ import re
 import subprocess
 import sys
 
-from hmi.cli.args import add_sensor_option
+from hmi.cli.args import add_sensor_option, take_count
 from hmi.errors import HmiError
 
 
@@ -47,7 +47,7 @@ def add_parsers(sub) -> None:
                        "into DATASET/<gesture>/ (docs/recognition.md).")
     p.add_argument("--data", required=True, metavar="DATASET", help="dataset folder (added to)")
     p.add_argument("--gestures", required=True, help="comma-separated names, e.g. nod,shake")
-    p.add_argument("--takes", type=int, default=5, help="takes per gesture (default 5)")
+    p.add_argument("--takes", type=take_count, default=5, help="takes per gesture (default 5)")
     add_sensor_option(p, required=True)
     p.add_argument("--source", metavar="URL")
     p.add_argument("--cal", metavar="CAL.json")

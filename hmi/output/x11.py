@@ -8,6 +8,8 @@ physical mouse can still be used beside it.
 
 from __future__ import annotations
 
+import os
+
 from hmi.errors import OutputError
 from hmi.output.backend import Pressed
 
@@ -39,6 +41,10 @@ class X11Output:
         except ImportError:  # pragma: no cover - python-xlib is a dependency on Linux
             raise OutputError("python-xlib is not installed: pip install python-xlib") from None
         self._X, self._XK, self._xtest = X, XK, xtest
+        if not (display_name or os.environ.get("DISPLAY")):
+            raise OutputError("no X display: DISPLAY is not set (this is not a desktop session): "
+                              "run inside the desktop session, or choose --output uinput "
+                              "(or dry-run to try the profile)")
         try:
             self._display = display.Display(display_name)
         except (error.DisplayError, error.ConnectionClosedError, OSError) as exc:

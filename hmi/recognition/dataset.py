@@ -84,6 +84,9 @@ def read_csv_recording(path: str, sensor: int | None = None) -> Recording:
         rows, _ = rows_of_sensor(path, header, rows, sensor)
         names = [h for i, h in enumerate(header) if i and h and h not in ("label", "sensor")
                  and any(len(r) > i and r[i].strip() for r in rows)]  # empty columns left out
+        if not names:
+            raise RecognitionError(f"{path} has no data columns beside t_s: give a recording with "
+                                   "acc_*_mps2 and gyro_*_dps columns (hmi calibrate apply writes them)")
         values = numeric_columns(path, header, rows, ["t_s", *names])
         check_time(path, values["t_s"])
     except CalibrationError as exc:  # the CSV readers' messages already say what to do

@@ -43,7 +43,13 @@ class GestureModel:
         if meta is None:
             raise RecognitionError(f"{path} has no wisp-hmi contract in its metadata: it was not "
                                    "made by `hmi train`; train it again")
-        self.contract = json.loads(meta)
+        try:
+            self.contract = json.loads(meta)
+        except ValueError:
+            self.contract = None
+        if not isinstance(self.contract, dict):
+            raise RecognitionError(f"{path}: its wisp-hmi contract is not a JSON object: the file "
+                                   "is damaged; train it again")
         missing = [k for k in REQUIRED if k not in self.contract]
         if self.contract.get("format") != FORMAT or missing:
             raise RecognitionError(f"{path}: its metadata is not a wisp-hmi model contract "
@@ -52,11 +58,12 @@ class GestureModel:
             raise RecognitionError(f"{path} is model format {self.contract['version']}; this "
                                    f"wisp-hmi reads {VERSION}: upgrade, or train again")
         self.path = path
-        self.labels: list[str] = list(self.contract["labels"])
-        self.spec = FeatureSpec.from_dict(self.contract["features"])
-        self.window_s = float(self.contract["window_s"])
-        self.hop_s = float(self.contract["hop_s"])
-        self.thresholds: dict[str, float] = dict(self.contract["thresholds"])
+        try:
+            self._read_contract(self.contract)
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:
+            raise RecognitionError(f"{path}: its wisp-hmi contract is malformed ({type(exc).__name__}: "
+                                   f"{str(exc).splitlines()[0] if str(exc) else 'a wrong value'}): "
+                                   "train it again") from None
         inp = self._session.get_inputs()[0]
         self._input = inp.name
         shape = inp.shape
@@ -67,6 +74,19 @@ class GestureModel:
         out = self._session.get_outputs()[0].shape
         if out[-1] != len(self.labels):
             raise RecognitionError(f"{path}: {out[-1]} outputs for {len(self.labels)} labels")
+
+    def _read_contract(self, c: dict) -> None:
+        labels = c["labels"]
+        if not (isinstance(labels, list) and labels and all(isinstance(x, str) and x for x in labels)
+                and len(set(labels)) == len(labels) and "rest" in labels):
+            raise ValueError("labels must be distinct names, rest among them")
+        self.labels: list[str] = list(labels)
+        self.spec = FeatureSpec.from_dict(c["features"])
+        self.window_s = float(c["window_s"])
+        self.hop_s = float(c["hop_s"])
+        if not (np.isfinite(self.window_s) and np.isfinite(self.hop_s) and 0 < self.hop_s <= self.window_s):
+            raise ValueError("window_s and hop_s must be positive, hop_s at most window_s")
+        self.thresholds: dict[str, float] = {str(k): float(v) for k, v in dict(c["thresholds"]).items()}
 
     def predict(self, features: np.ndarray) -> np.ndarray:
         """(n, C, L) float32 -> (n, K) class probabilities."""

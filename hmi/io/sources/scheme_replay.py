@@ -15,6 +15,9 @@ from hmi.io.sources.pacing import Pacer
 
 _CAPTURE_CHUNK_BYTES = 4096
 _FAST_BATCH_ITEMS = 256
+_PROBE_BYTES = 65536
+"""A capture must show a WISP packet within its first 64 KiB (a real one does in its first
+frames) to be taken for one."""
 
 
 class ReplaySource:
@@ -61,8 +64,20 @@ class ReplaySource:
         if is_log(self.path):
             self._open_log()
         else:
-            with open(self.path, "rb") as f:
-                self._capture = f.read()
+            try:
+                with open(self.path, "rb") as f:
+                    capture = f.read()
+            except OSError as exc:
+                raise SourceError(f"cannot read {self.path} ({exc.strerror}): check its "
+                                  "permissions") from None
+            probe = StreamDecoder()
+            probe.feed(capture[:_PROBE_BYTES], 0.0)
+            if not probe.counters.sensors:
+                what = "is empty" if not capture else "holds no WISP packets"
+                raise SourceError(f"{self.path} {what}: it is neither a wisp-hmi log nor a byte "
+                                  "capture of the base station; give a log from `hmi record` or "
+                                  "a capture from `hmi simulate --out`")
+            self._capture = capture
 
     def _open_log(self) -> None:
         log = read_log(self.path)
