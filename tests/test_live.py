@@ -176,31 +176,50 @@ def test_sigterm_and_sighup_release_everything(tmp_path, signum):
     assert "exit" in out  # the release is reported with its reason
 
 
-def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch):
+@pytest.mark.parametrize("faults", [1, 1000])
+def test_an_exception_in_a_stage_releases_everything(tmp_path, monkeypatch, faults):
+    """A stage that raises once: everything released and said, the session goes on. One that
+    keeps raising: the session stops after the fourth fault in 10 s, released."""
     monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
     profile = tmp_path / "drag.toml"
     profile.write_text(DRAG)
     out = io.StringIO()
     backend = DryRunOutput(out)
-    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=20.0, realtime=False)
+    source = SimulatedSource(demo_system(seed=1, n_wisps=1), seconds=40.0, realtime=False)
+    from hmi.errors import HmiError
     from hmi.fusion.orientation import FusionStage
 
     real = FusionStage.process
+    left = [faults]
 
     def failing(self, block):
-        if '"down": true' in out.getvalue() and block.t_s[0] > 8.0:
+        if '"down": true' in out.getvalue() and block.t_s[0] > 8.0 and left[0] > 0:
+            left[0] -= 1
             raise RuntimeError("fusion broke")
         return real(self, block)
 
     monkeypatch.setattr(FusionStage, "process", failing)
     events = EventStream()
-    with pytest.raises(RuntimeError, match="fusion broke"):
+
+    def run():
         live_session.run_live(profile_path=str(profile), source=source, backend=backend, user="e",
-                      console=Console(file=io.StringIO()), events=events, simulated_seed=1,
-                      hotkeys=False, view=False)
+                              console=Console(file=io.StringIO()), events=events, simulated_seed=1,
+                              hotkeys=False, view=False)
+
+    if faults == 1:
+        run()
+        assert source.finished  # it went on to the end of the source
+    else:
+        with pytest.raises(HmiError, match="failed 4 times in 10 s"):
+            run()
     ops, _ = _discrete(out.getvalue().splitlines())
-    assert [(o["button"], o["down"]) for o in ops] == [("left", True), ("left", False)]
-    assert any(e.kind == "safety" and "crash: RuntimeError" in e.why for e in events.recent)
+    assert [(o["button"], o["down"]) for o in ops if o["op"] == "button"][:2] == [("left", True), ("left", False)]
+    said = [e for e in events.recent if e.kind == "safety" and e.what == "stage fault"]
+    assert len(said) == min(faults, 4) and "RuntimeError: fusion broke" in said[0].why
+    held = {}
+    for o in ops:
+        held[o.get("button", o.get("key"))] = o["down"]
+    assert not any(held.values())  # nothing held at the end, either way
 
 
 def test_a_malformed_profile_on_reload_leaves_the_running_one_in_force(tmp_path, monkeypatch):

@@ -36,6 +36,8 @@ from hmi.profiles.sections import settings_from
 
 _POLL_S = 0.02
 _RELOAD_EVERY_S = 1.0
+_MAX_STAGE_FAULTS = 3
+_STAGE_FAULT_WINDOW_S = 10.0
 
 
 def resolve_profile(name: str, user: str) -> str:
@@ -222,8 +224,10 @@ class LiveSession:
     emergency stop) and releases everything held on every way out."""
 
     def __init__(self, *, profile_path: str, backend, user: str, console: Console,
-                 events: EventStream, simulated_seed: int | None = None, hotkeys: bool = True):
+                 events: EventStream, simulated_seed: int | None = None, hotkeys: bool = True,
+                 clock: Callable[[], float] = time.monotonic):
         self.profile_path = profile_path
+        self.clock = clock
         self.backend = backend
         self.user = user
         self.console = console
@@ -231,13 +235,14 @@ class LiveSession:
         self.simulated_seed = simulated_seed
         self.profile = schema.load(profile_path)
         self.built = build(self.profile, user=user, backend=backend, events=events,
-                           simulated_seed=simulated_seed)
+                           simulated_seed=simulated_seed, clock=clock)
         for note in self.built.notes:
             console.print(note, markup=False, highlight=False)
         self._want_hotkeys = hotkeys
         self._hotkeys = None
         self._mtime = os.path.getmtime(profile_path)
         self._checked_s = float("-inf")
+        self._faults: list[float] = []
         self.stop = None
 
     def run(self, source: Source, *, seconds: float | None = None, view: bool = True,
@@ -288,8 +293,11 @@ class LiveSession:
         """One batch through the pipeline, then the hotkeys' commands and the reload check
         (on stream time, so that a replay reloads where the live run did)."""
         pipeline = self.built.pipeline
-        pipeline.process(batch)
-        pipeline.tick()
+        try:
+            pipeline.process(batch)
+            pipeline.tick()
+        except Exception as exc:  # noqa: BLE001 - a fault in any stage is the safety layer's to answer
+            self._stage_fault(exc)
         engine = pipeline.engine
         for command in self._hotkeys.take() if self._hotkeys else ():
             if command == "pause":
@@ -301,6 +309,21 @@ class LiveSession:
         if t - self._checked_s >= _RELOAD_EVERY_S:
             self._checked_s = t
             self.maybe_reload()
+
+    def _stage_fault(self, exc: Exception) -> None:
+        """A stage raised: everything held is released and said, the batch is dropped and the
+        session goes on; more than ``_MAX_STAGE_FAULTS`` within ``_STAGE_FAULT_WINDOW_S`` of
+        stream time is not a passing fault, and ends the session (released on the way out)."""
+        engine = self.built.pipeline.engine
+        t = engine.now_s
+        engine.release_all("stage fault", t)
+        self.events(Event(EventKind.SAFETY, t, what="stage fault",
+                          why=f"{type(exc).__name__}: {exc}; everything released, the batch dropped"))
+        self._faults = [f for f in self._faults if t - f < _STAGE_FAULT_WINDOW_S] + [t]
+        if len(self._faults) > _MAX_STAGE_FAULTS:
+            raise HmiError(f"the live pipeline failed {len(self._faults)} times in "
+                           f"{_STAGE_FAULT_WINDOW_S:g} s (last: {type(exc).__name__}: {exc}): "
+                           "stopped with everything released; report it with the recording") from exc
 
     def maybe_reload(self) -> None:
         """A changed profile is read again; an invalid one is refused and the running profile
@@ -321,7 +344,7 @@ class LiveSession:
             p = old.pipeline
             keep = old.same_stages(profile)
             new = build(profile, user=self.user, backend=self.backend, events=self.events,
-                        simulated_seed=self.simulated_seed,
+                        simulated_seed=self.simulated_seed, clock=self.clock,
                         stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
         except HmiError as exc:
             self.events(Event(EventKind.REJECTED, t, what="profile reload",
