@@ -40,14 +40,14 @@ def good(tmp_path_factory):
 
 
 KINDS = {"csv": "fix.csv", "calibrated": "calibrated.csv", "cal": "cal.json", "log": "session.wlog",
-         "capture": "capture.bin", "model": "model.onnx", "profile": "profile.toml"}
+         "capture": "capture.bin", "model": "model.onnx", "profile": "profile.toml", "dataset": "dataset"}
 
 
 def bad_file(kind: str, how: str, good: Path, folder: Path) -> Path:
     """A bad stand-in for a file of ``kind``."""
     rng = np.random.default_rng([len(kind), len(how), 7])  # seeded: the same bytes every run
     path = folder / f"bad-{how}{Path(KINDS[kind]).suffix}"
-    source = (good / KINDS[kind]).read_bytes()
+    source = (good / KINDS[kind]).read_bytes() if (good / KINDS[kind]).is_file() else b"take"
     if how == "missing":
         return path
     if how == "folder":
@@ -90,6 +90,7 @@ def commands(slot: Path, good: Path, out: Path) -> dict[str, tuple[str, list[str
                                         "--output", "dry-run", "--fast", "--no-hotkeys"]),
         "rom --cal": ("cal", ["rom", "--source", f"replay:{g['log']}", "--sensor", "1", "--cal", s]),
         "evaluate --model": ("model", ["evaluate", "--model", s, "--data", str(good)]),
+        "evaluate --data": ("dataset", ["evaluate", "--model", g["model"], "--data", s]),
     }
 
 
