@@ -123,7 +123,10 @@ class FaultySimSource:
         self.injected: Counter = Counter()
         self.invented_samples = 0
         self._sent: dict = {}
-        self._state = {}
+        self._started: set = set()
+        self._head = next(w for w in self.system.wisps if w.sensor_id == 1)
+        self._head_v0 = self._head.battery_v0
+        self._unplugged = False
 
     @property
     def counters(self):
@@ -144,8 +147,8 @@ class FaultySimSource:
         for start, duration, kind in self.plan:
             if start <= t_s < start + duration:
                 on.add(kind)
-            if start <= t_s and (start, kind) not in self._state:
-                self._state[(start, kind)] = True
+            if start <= t_s and (start, kind) not in self._started:
+                self._started.add((start, kind))
                 self.injected[kind] += 1
         return on
 
@@ -155,13 +158,7 @@ class FaultySimSource:
         self.clock.t_s = t
         self.faults.at(t)
         on = self._active(t)
-        battery = 3.3 if "low_battery" in on else None
-        head = next(w for w in self.system.wisps if w.sensor_id == 1)
-        if battery is not None:
-            self._state.setdefault("v0", head.battery_v0)
-            head.battery_v0 = battery
-        elif "v0" in self._state:
-            head.battery_v0 = self._state.pop("v0")
+        self._head.battery_v0 = 3.3 if "low_battery" in on else self._head_v0
         sent = step.sent
         for sid, frame, counts, lost in zip(sent.sensor_id, sent.frame, sent.counts, sent.dropped):
             if not lost:
@@ -181,14 +178,14 @@ class FaultySimSource:
                 data[i] ^= int(self.rng.integers(1, 256))
         links = []
         if "unplug" in on:
-            if not self._state.get("unplugged"):
-                self._state["unplugged"] = True
+            if not self._unplugged:
                 links.append(LinkEvent("disconnected", t, "soak: unplugged"))
                 data = data[: len(data) // 2 + 7]  # the frame on the wire when it went is torn
             else:
                 data = bytearray()
-        elif self._state.pop("unplugged", False):
+        elif self._unplugged:
             links.append(LinkEvent("connected", t, "soak: plugged in again"))
+        self._unplugged = "unplug" in on
         batch = self.decoder.feed(bytes(data), t)
         for block in batch.blocks:
             for i in range(0, len(block), 2):

@@ -22,7 +22,8 @@ def interrupt_at(factory, seconds: float):
         def interrupted_poll(timeout):
             batch = poll(timeout)
             for block in batch.blocks:
-                first.append(block.t_s[0]) if not first else None
+                if not first:
+                    first.append(block.t_s[0])
                 if block.t_s[-1] - first[0] >= seconds:
                     signal.raise_signal(signal.SIGINT)  # Python turns it into KeyboardInterrupt
             return batch

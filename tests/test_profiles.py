@@ -267,7 +267,7 @@ def test_validate_and_set_check_everything_run_would(tmp_path, capsys, monkeypat
     if word:
         before = good.read_bytes()
         code, _, err = run(capsys, "profile", "set", good, *SET_ALSO[word])
-        assert code == 2 and message.split(" = ")[-1].split(":")[0] in err and good.read_bytes() == before
+        assert code == 2 and message in err and good.read_bytes() == before  # the same check, word for word
         assert not (tmp_path / "good.toml.bak").exists()
 
 

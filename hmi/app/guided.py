@@ -18,6 +18,19 @@ from hmi.files import atomic_write
 from hmi.io.sources import Source
 
 
+def _cut_reason(result, elapsed_s: float) -> str:
+    """Why a guided session ended before its plan: the user, or the source."""
+    how = "interrupted" if result.interrupted else "the source ended"
+    return f"{how} after {elapsed_s:.0f} s of the session"
+
+
+def _no_samples(result, sensor: int) -> HmiError:
+    """Nothing of the sensor arrived: interrupted before it did, or a wrong sensor id."""
+    if result.interrupted:
+        return SessionCut("interrupted before any sample arrived", ["nothing kept"], True)
+    return SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
+
+
 def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: str,
                            console: Console) -> str:
     """Read one WISP while the user rotates it, showing per axis how close it has come to
@@ -88,9 +101,7 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
     result = stream(source, console=console, title="range of motion", sinks=[collect],
                     render=render, seconds=sum(p.duration_s for p in phases) + 5.0)
     if not got:
-        if result.interrupted:
-            raise SessionCut("interrupted before any sample arrived", ["nothing kept"], True)
-        raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
+        raise _no_samples(result, sensor)
     t_s = np.concatenate([o.t_s for _, o in got])
     q = np.concatenate([o.q_wxyz for _, o in got])
     gyro = np.concatenate([o.gyro_dps for _, o in got])
@@ -98,8 +109,7 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
     done = complete_phases(phases, t_s[-1] - t_s[0])
     measured = [i for i, name in enumerate(site.angle_names) if f"range {name}" in done]
     whole = len(measured) == len(site.angle_names)
-    why = (f"interrupted after {t_s[-1] - t_s[0]:.0f} s" if result.interrupted else
-           f"the source ended after {t_s[-1] - t_s[0]:.0f} s") + " of the session"
+    why = _cut_reason(result, t_s[-1] - t_s[0])
     if not {"neutral", "align"} <= done or not measured:
         raise SessionCut(f"{why}, before the neutral pose, the alignment move and one range "
                          "were done: nothing kept; run hmi rom again", ["nothing kept"],
@@ -155,9 +165,7 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
     result = stream(source, console=console, title="recording gestures", sinks=[collect],
                     render=render, seconds=slots[-1].start_s + slots[-1].duration_s + 5.0)
     if not got:
-        if result.interrupted:
-            raise SessionCut("interrupted before any sample arrived", ["nothing kept"], True)
-        raise SourceError(f"no samples of WISP {sensor} arrived: check the sensor id")
+        raise _no_samples(result, sensor)
     t = np.concatenate([b.t_s for b in got])
     recorded = complete_slots(slots, t[-1] - t[0])
     cuts = cut_session(recorded, t - t[0], np.concatenate([b.acc_mps2 for b in got]),
@@ -182,11 +190,10 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
     if dropped:
         lines += ["not kept (record them again with --gestures LABEL --takes N):", *dropped]
     if len(recorded) < len(slots):
-        why = (f"interrupted after {t[-1] - t[0]:.0f} s" if result.interrupted else
-               f"the source ended after {t[-1] - t[0]:.0f} s") + " of the session"
         missing = describe_slots(slots[len(recorded):])
-        raise SessionCut(f"{why}: not recorded: {missing}; the complete ones above are kept "
-                         "(record the rest in a new session)", lines, result.interrupted)
+        raise SessionCut(f"{_cut_reason(result, t[-1] - t[0])}: not recorded: {missing}; the "
+                         "complete ones above are kept (record the rest in a new session)", lines,
+                         result.interrupted)
     return lines
 
 

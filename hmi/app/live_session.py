@@ -160,11 +160,9 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
                              for sid, site in sites.items()})
         recognizer = None
         if profile["bindings"] or safety["pause_gesture"]:
+            # a model the check could not read (no file yet) is refused here, saying so
             recognizer = StreamRecognizer(GestureModel(str(check.model_path)), RECOGNISER_CHANNELS,
                                           f"sensor {model_sensor}", keep_history=False)
-            if check.labels is None:  # the same check, now that the model is there
-                check = check_profile(profile, user=user, simulated=simulated_seed is not None,
-                                      labels=recognizer.model.labels)
         stages = (StreamCalibrator(cals), fusion, angles, recognizer)
     calibrator, fusion, angles, recognizer = stages
     output = SafeOutput(backend, settings_from(SafetySettings, safety), events)

@@ -191,12 +191,12 @@ def run_export(*, path: str, csv_path: str, console: Console,
     Returns the number of rows."""
     blocks, damaged = load_samples(path)
     if sensors:
-        present = sorted({b.sensor_id for b in blocks})
-        missing = sorted(set(sensors) - set(present))
+        wanted, present = set(sensors), sorted({b.sensor_id for b in blocks})
+        missing = sorted(wanted - set(present))
         if missing:
             raise HmiError(f"{path} has no samples of sensor {', '.join(map(str, missing))}: it holds "
                            f"{', '.join(map(str, present)) or 'none'}")
-        blocks = [b for b in blocks if b.sensor_id in set(sensors)]
+        blocks = [b for b in blocks if b.sensor_id in wanted]
     columns, extra = (), None
     if cal_paths:
         from hmi.calibration import calibration_file as cf

@@ -97,20 +97,22 @@ class StreamMonitor:
     def totals(self, counters: StreamCounters) -> str:
         """The whole session in one line (the end of a record or a replay): samples and
         packets, without the moving rates."""
-        sensors = counters.sensors.values()
-        ok = sum(c.packets_ok for c in sensors)
-        lost = sum(c.packets_lost for c in sensors)
-        corrupt = sum(c.packets_corrupt for c in sensors)
+        ok, lost, corrupt = _packets(counters)
         return (f"{self.samples_seen} samples from {len(counters.sensors)} WISPs; packets ok {ok}, "
                 f"lost {lost}, corrupt {corrupt}; {self.gaps_seen} gaps; bytes discarded "
                 f"{counters.bytes_discarded}")
 
     def summary(self, counters: StreamCounters, now_s: float) -> str:
         rows = self.rows(counters, now_s)
-        ok = sum(r.packets_ok for r in rows)
-        lost = sum(r.packets_lost for r in rows)
-        corrupt = sum(r.packets_corrupt for r in rows)
+        ok, lost, corrupt = _packets(counters)
         rate = sum(r.rate_hz for r in rows)
         return (f"{len(rows)} WISPs, {rate:.0f} samples/s, packets ok {ok}, lost {lost}, "
                 f"corrupt {corrupt}, bytes discarded {counters.bytes_discarded}, "
                 f"link {self.link}")
+
+
+def _packets(counters: StreamCounters) -> tuple[int, int, int]:
+    """Packets ok, lost and corrupt over every sensor."""
+    sensors = counters.sensors.values()
+    return (sum(c.packets_ok for c in sensors), sum(c.packets_lost for c in sensors),
+            sum(c.packets_corrupt for c in sensors))
