@@ -1,4 +1,4 @@
-"""Orientation accuracy and cost: VQF (ours) against imufusion and ahrs' Madgwick.
+"""Orientation accuracy and cost: ours (VQF, live and looking ahead) against imufusion and ahrs' Madgwick.
 
     .venv/bin/python benchmarks/bench_fusion.py [--seed 1] [--sensor 3] [--minutes 10]
 
@@ -17,6 +17,7 @@ samples at a time, as live, and the share of one core for 15 sensors at 40 Hz.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import imufusion
@@ -26,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from hmi.calibration.apply import StreamCalibrator
 from hmi.calibration.calibration_file import WispCalibration
+from hmi.fusion.noise_settings import LIVE_FUSION
 from hmi.fusion.orientation import FusionSettings, OrientationEstimator
 from hmi.io.samples import SampleBlock
 from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
@@ -51,7 +53,8 @@ def session(seed, sid, cal, motion, seconds, run):
 
 
 def run_vqf(cb, use_mag, live=False):
-    est = OrientationEstimator(FusionSettings(use_magnetometer=use_mag))
+    """The live chain's filter (hmi run): after the calibration stage's bias tracker."""
+    est = OrientationEstimator(dataclasses.replace(LIVE_FUSION, use_magnetometer=use_mag))
     t0 = time.perf_counter()
     if live:
         from hmi.calibration.apply import CalibratedBlock
@@ -65,6 +68,14 @@ def run_vqf(cb, use_mag, live=False):
         q = np.vstack(qs)
     else:
         q = est.update(cb).q_wxyz
+    return q, time.perf_counter() - t0
+
+
+def run_ahead(cb, use_mag):
+    """Looking ahead over the whole recording (hmi fuse)."""
+    est = OrientationEstimator(FusionSettings(use_magnetometer=use_mag))
+    t0 = time.perf_counter()
+    q = est.smooth(cb).q_wxyz
     return q, time.perf_counter() - t0
 
 
@@ -156,7 +167,8 @@ def main() -> None:
             [(seconds * f, 20.0, v) for f, v in ((0.2, (12, -8, 5)), (0.5, (-6, 10, -9)),
                                                  (0.8, (9, 9, 9)))]), seconds),
     }
-    filters = {"VQF (ours)": run_vqf, "imufusion": run_imufusion, "ahrs Madgwick": run_madgwick}
+    filters = {"ours, live": run_vqf, "ours, ahead": run_ahead, "imufusion": run_imufusion,
+               "ahrs Madgwick": run_madgwick}
     print(f"WISP {args.sensor} of seed {args.seed}, calibrated on the simulated rigs\n")
     costs = {}
     for k, (name, (motion, secs)) in enumerate(sessions.items()):
@@ -174,7 +186,7 @@ def main() -> None:
     per_sample = 1e6 * dt_live / len(cb.t_s)
     print("\ncost, microseconds per sample (whole session in one call)")
     for fname, c in costs.items():
-        print(f"  {fname:14s} {np.mean(c):8.2f}   ratio to ours {np.mean(c) / np.mean(costs['VQF (ours)']):6.1f}")
+        print(f"  {fname:14s} {np.mean(c):8.2f}   ratio to ours {np.mean(c) / np.mean(costs['ours, live']):6.1f}")
     print(f"VQF live, two samples per call: {per_sample:.1f} us per sample; 15 sensors x 40 Hz "
           f"= {100 * 15 * 40 * per_sample * 1e-6:.2f} % of one core (target < 5 %)")
 

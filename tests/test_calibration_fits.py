@@ -11,9 +11,10 @@ from hmi.calibration.accelerometer import (
     ellipsoid_start,
     find_poses,
 )
+from hmi.calibration.bias_tracker import RestBiasTracker
 from hmi.calibration.calibration_file import SensorCalibration
 from hmi.calibration.gyro_from_poses import PoseGyroCalibrator
-from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun, RestBiasTracker
+from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
 from hmi.calibration.magnetometer import (
     EllipsoidCalibrator,
     GimbalReference,
@@ -63,8 +64,18 @@ def test_static_detector_finds_the_18_poses(fixture_run):
 def test_nine_parameter_fit_meets_the_truth_targets(fixture_run):
     poses = find_poses(raw(fixture_run))
     fit = NineParameterCalibrator().fit(poses.mean_counts)
-    vec, tilt = pose_errors(fit, fixture_run, poses)
+    # the fitted map on each pose's noise-free counts (the window means add the chip's white
+    # noise, 0.016 m/s^2 / sqrt(n) per axis, which no calibration removes)
+    chip = wisp_errors(SEED, 2).acc
+    true = np.array([fixture_run.truth.acc_mps2[a:b].mean(0) for a, b in poses.intervals])
+    clean = chip.bias_counts + true @ chip.counts_per_unit.T
+    cal = fit.transform(clean)
+    vec = np.linalg.norm(cal - true, axis=1)
+    tilt = np.degrees(np.arccos(np.clip(np.sum(cal * true, 1) / np.linalg.norm(cal, axis=1)
+                                        / np.linalg.norm(true, axis=1), -1, 1)))
     assert vec.max() < 0.003 and tilt.max() < 0.02
+    noisy, _ = pose_errors(fit, fixture_run, poses)  # and the window means, noise included
+    assert noisy.max() < 0.003 + 4 * np.sqrt(3) * chip.chip.noise_units / np.sqrt(min(poses.n_samples))
     # M is the inverse of the chip's counts-per-unit matrix, to a few parts in 10^4
     product = fit.matrix_ @ wisp_errors(SEED, 2).acc.counts_per_unit
     np.testing.assert_allclose(product, np.eye(3), atol=5e-4)
@@ -269,27 +280,44 @@ def test_bias_tracker_takes_the_first_rest_when_the_stored_bias_is_stale(rng):
 
 
 def _bias_reference(t_s, g, acc, bias0, cpd, s, from_first_rest):
-    """RestBiasTracker, written out sample by sample: the trailing window of each sample."""
-    window = max(3, int(round(s.window_s / np.median(np.diff(t_s)))))
+    """RestBiasTracker, written out sample by sample: the low-passed signals' trailing window
+    of each sample, the run of still samples, the scalar Kalman update."""
+    from scipy.signal import butter, sosfilt, sosfilt_zi
+
+    rate = 1.0 / np.median(np.diff(t_s))
+    window = max(3, int(round(s.window_s * rate)))
     x = np.hstack([g, acc])
-    bias, needs, out = np.array(bias0, float), from_first_rest, []
+    sos = butter(4, s.tremor_lowpass_hz / (rate / 2), output="sos")
+    x, _ = sosfilt(sos, x, axis=0, zi=sosfilt_zi(sos)[:, :, None] * x[0][None, None, :])
+    bias, needs, out, run = np.array(bias0, float), from_first_rest, [], 0
+    p, p_t, r = 0.0, None, s.noise_dps**2
     for i in range(len(t_s)):
+        still = False
         if i + 1 >= window:
             w = x[i + 1 - window:i + 1]
             m, sd = w[:, :3].mean(0), w.std(0)
             still = np.all(sd[:3] / cpd < s.still_dps) and np.all(sd[3:] < s.still_acc_mps2)
-            gain = min(1.0, (t_s[i] - t_s[i - 1]) / s.time_constant_s) if i else 0.0
-            if still and needs:
-                bias, needs = m.copy(), False
-            elif still and gain and np.all(np.abs(m - bias) < s.max_offset_dps * cpd):
-                bias = bias + gain * (m - bias)
+        run = run + 1 if still else 0
+        if still:
+            if p_t is not None:
+                p, p_t = p + s.bias_walk_dps_per_sqrt_s**2 * (t_s[i] - p_t), t_s[i]
+            if needs:
+                if run >= 2 * window:
+                    bias, needs, p, p_t = m.copy(), False, r / window, t_s[i]
+            elif i:
+                if p_t is None:
+                    p, p_t = r / window, t_s[i]
+                gate = max(s.max_offset_dps, 3 * np.sqrt(p + r / window)) * cpd
+                if np.all(np.abs(m - bias) < gate):
+                    gain = p / (p + r)
+                    bias, p = bias + gain * (m - bias), (1 - gain) * p
         out.append(bias)
     return np.array(out)
 
 
 @pytest.mark.parametrize("block", [1, 2, 7, 10_000])
 def test_rest_bias_tracker_in_any_block_size_matches_the_sample_by_sample_reference(block):
-    from hmi.calibration.gyroscope import BiasTrackerSettings, RestBiasTracker
+    from hmi.calibration.bias_tracker import BiasTrackerSettings, RestBiasTracker
 
     rng = np.random.default_rng(11)
     n, cpd = 1600, 2.0

@@ -212,7 +212,16 @@ def test_fuse_command_columns_and_bad_input(tmp_path, capsys):
     assert main(["fuse", str(tmp_path / "c.csv"), "--out", str(tmp_path / "o2.csv"), "--rate", "40"]) == 0
     text = capsys.readouterr().out
     assert "1 rows with a missing" in text and "no magnetometer columns" in text
-    assert len((tmp_path / "o2.csv").read_text().splitlines()) == len(rows) - 1
+    out_rows = (tmp_path / "o2.csv").read_text().splitlines()
+    assert len(out_rows) == len(rows)  # one output row per input row
+    # the row without a value has no estimate and flag 1; its neighbours have both
+    assert out_rows[50].split(",")[1:] == [""] * 10 + ["1"]
+    assert all(c for c in out_rows[49].split(",")[:11]) and int(out_rows[49].split(",")[-1]) & 1 == 0
+    assert out_rows[50].split(",")[0] == rows[50].split(",")[0]
+    # --live says it is the causal filter; both say where their settings came from
+    assert "looking ahead" in text and "measured noise (the recording's still start" in text
+    assert main(["fuse", str(tmp_path / "c.csv"), "--out", str(tmp_path / "o3.csv"), "--live"]) == 0
+    assert "live: the causal chain of hmi run" in capsys.readouterr().out
 
 
 def test_live_angle_stage_neutral_then_recapture(calibration):

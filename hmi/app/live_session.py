@@ -12,7 +12,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from rich.console import Console
 
@@ -139,7 +139,8 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     clock of the dropout watchdog."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
-    from hmi.fusion.orientation import FusionSettings, FusionStage
+    from hmi.fusion.noise_settings import LIVE_FUSION, for_sensor
+    from hmi.fusion.orientation import FusionStage
     from hmi.recognition.onnx_model import GestureModel
     from hmi.recognition.recognizer import StreamRecognizer
 
@@ -155,7 +156,11 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     if stages is None:
         cals, notes = _calibrations(profile, check.calibration_paths, simulated_seed)
         mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
-        fusion = FusionStage(FusionSettings(use_magnetometer=bool(mag)))
+        chains = {sid: for_sensor(cal, replace(LIVE_FUSION, use_magnetometer=sid in mag))
+                  for sid, cal in cals.items()}
+        fusion = FusionStage(replace(LIVE_FUSION, use_magnetometer=bool(mag)),
+                             {sid: c.fusion for sid, c in chains.items()})
+        notes += [f"sensor {sid}: {c.describe()}" for sid, c in chains.items()]
         angles = AngleStage({sid: SegmentAlignment.identity(BodySite.named(site))
                              for sid, site in sites.items()})
         recognizer = None
@@ -163,7 +168,8 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
             # a model the check could not read (no file yet) is refused here, saying so
             recognizer = StreamRecognizer(GestureModel(str(check.model_path)), RECOGNISER_CHANNELS,
                                           f"sensor {model_sensor}", keep_history=False)
-        stages = (StreamCalibrator(cals), fusion, angles, recognizer)
+        stages = (StreamCalibrator(cals, per_sensor={sid: c.tracker for sid, c in chains.items()}),
+                  fusion, angles, recognizer)
     calibrator, fusion, angles, recognizer = stages
     output = SafeOutput(backend, settings_from(SafetySettings, safety), events)
     gains = (pointer_cfg["gain_px_per_deg"],) * 2

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hmi.calibration.bias_tracker import BiasTrackerSettings, RestBiasTracker
 from hmi.calibration.calibration_file import WispCalibration
-from hmi.calibration.gyroscope import RestBiasTracker, rest_at_start
+from hmi.calibration.gyroscope import rest_at_start
 from hmi.calibration.recording_csv import RawRecording
 from hmi.errors import CalibrationError
 from hmi.io import parts
@@ -107,8 +108,12 @@ class StreamCalibrator:
     The gyroscope bias starts from the stored one, is replaced by the first still second
     of the stream, and is tracked at rest from then on."""
 
-    def __init__(self, calibrations: dict[int, WispCalibration]):
+    def __init__(self, calibrations: dict[int, WispCalibration],
+                 tracker: BiasTrackerSettings = BiasTrackerSettings(),
+                 per_sensor: dict[int, BiasTrackerSettings] | None = None):
         self._cals = calibrations
+        self._tracker_settings = tracker
+        self._per_sensor = per_sensor or {}
         self._trackers: dict[int, RestBiasTracker] = {}
 
     def process(self, block: SampleBlock) -> CalibratedBlock | None:
@@ -122,7 +127,8 @@ class StreamCalibrator:
         tracker = self._trackers.get(block.sensor_id)
         if tracker is None:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
-                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS, from_first_rest=True)
+                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS,
+                self._per_sensor.get(block.sensor_id, self._tracker_settings), from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
         bias = tracker.update(block.t_s, counts[:, 3:6], acc, rate_hz=block.rate_hz)

@@ -77,6 +77,11 @@ class WispCalibration:
 
     sensor_id: int | None = None
     sections: dict[str, SensorCalibration] = field(default_factory=dict)
+    noise: dict | None = None
+    """The sensor's measured noise (:class:`hmi.calibration.noise.NoiseFigures` as a dict)."""
+    fusion: dict | None = None
+    """The fusion settings that follow from it, with their source (docs/fusion.md); the
+    calibration steps write them, ``hmi fuse`` and ``hmi run`` only read them."""
 
     def get(self, section: str) -> SensorCalibration | None:
         return self.sections.get(section)
@@ -88,8 +93,9 @@ class WispCalibration:
         return cal
 
     def to_dict(self) -> dict:
+        extra = {k: v for k, v in (("noise", self.noise), ("fusion", self.fusion)) if v}
         return {"format": FORMAT, "version": VERSION, "sensor_id": self.sensor_id,
-                **{name: cal.to_dict() for name, cal in self.sections.items()}}
+                **{name: cal.to_dict() for name, cal in self.sections.items()}, **extra}
 
 
 def load(path: str) -> WispCalibration:
@@ -113,7 +119,25 @@ def load(path: str) -> WispCalibration:
     for name in SECTIONS:
         if name in data:
             cal.sections[name] = SensorCalibration.from_dict(data[name], f"{path}: {name}")
+    for name in ("noise", "fusion"):
+        value = data.get(name)
+        if value is None:
+            continue
+        numbers = {k: v for k, v in value.items() if k != "source"} if isinstance(value, dict) else None
+        if numbers is None or not all(v is None or (isinstance(v, (int, float))
+                                                    and not isinstance(v, bool)
+                                                    and np.isfinite(v)) for v in numbers.values()):
+            raise CalibrationError(f"{path}: the {name} section is not a table of numbers: "
+                                   "measure it again (hmi calibrate noise)")
+        setattr(cal, name, value)
     return cal
+
+
+def store_noise(path: str, cal: WispCalibration, noise: dict, fusion: dict) -> None:
+    """Store the sensor's measured noise and the fusion settings it gives (other sections
+    kept); the previous file is kept as ``PATH.bak``."""
+    cal.noise, cal.fusion = noise, fusion
+    replace_keeping_previous(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])
 
 
 def load_or_empty(path: str | None) -> WispCalibration:

@@ -1,7 +1,7 @@
 """Gyroscope calibration (paper: "Gyroscope calibration").
 
 - Bias: from the rest at the start of each run, as the paper does ("this practice
-  continues during field operation"), and :class:`RestBiasTracker` follows its wander
+  continues during field operation"), and :class:`hmi.calibration.bias_tracker.RestBiasTracker` follows its wander
   during use whenever the sensor is still.
 - Matrix (misalignment against the accelerometer frame, non-orthogonality, units): linear
   least squares against the pendulum's angular encoder. The encoder angle (200 Hz, its own
@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from scipy.interpolate import CubicSpline
 from scipy.optimize import least_squares
 from scipy.signal import correlate, savgol_filter
@@ -206,143 +205,3 @@ class PendulumCalibrator:
                 axes=[r.axis.tolist() for r in self.runs_],
                 reference_mean_error_dps=float(self.reference_error_dps_.mean()),
                 reference_error_sd_dps=float(self.reference_error_dps_.std())))
-
-
-@dataclass(frozen=True)
-class BiasTrackerSettings:
-    """When the live bias tracker takes the gyroscope as still, and how fast it follows the bias
-    then."""
-
-    window_s: float = 1.0
-    still_dps: float = 1.0
-    """Still when every gyroscope axis' window deviation is below this (deg/s) ..."""
-    still_acc_mps2: float = 0.05
-    """... and every accelerometer axis' below this (a slow turn moves gravity)."""
-    time_constant_s: float = 2.0
-    max_offset_dps: float = 0.25
-    """A still window whose mean differs from the bias by more than this is a slow turn, not
-    bias (a bias wanders by that much only over minutes)."""
-
-
-_FEW = 8
-"""Blocks up to this many samples update running sums (live); longer ones are computed whole."""
-_RESUM_EVERY = 2000
-"""Running sums are computed afresh this often (calls), so that rounding cannot build up."""
-
-
-class RestBiasTracker:
-    """Follows the gyroscope bias during use: while the sensor is still (every axis'
-    deviation over the last window below ``still_dps``, the accelerometer's below
-    ``still_acc_mps2``, and the window's mean within ``max_offset_dps`` of the bias), the
-    bias moves towards the window's mean with a time constant; otherwise it is held."""
-
-    def __init__(self, bias_counts: np.ndarray, counts_per_dps: float,
-                 settings: BiasTrackerSettings = BiasTrackerSettings(), *,
-                 from_first_rest: bool = False):
-        """``from_first_rest``: the given bias is only a stored one; the first still window
-        replaces it outright (the bias wanders between sessions by more than the offset
-        gate allows)."""
-        self.bias_counts = np.asarray(bias_counts, dtype=float).copy()
-        self._counts_per_dps = counts_per_dps
-        self.settings = settings
-        self._needs_rest = from_first_rest
-        self._history_t = np.empty(0)
-        self._history = np.empty((0, 3))
-        self._sums: list | None = None
-        self._window = 3
-
-    def update(self, t_s: np.ndarray, gyro_counts: np.ndarray,
-               acc_mps2: np.ndarray | None = None, rate_hz: float | None = None) -> np.ndarray:
-        """Feed samples (in time order); returns (n, 3) the bias in force at each sample.
-        With ``acc_mps2`` the accelerometer must be still too. The window's length in
-        samples comes from the samples' times (``rate_hz``, the sensor's nominal rate, for a
-        block of one sample)."""
-        t_s = np.asarray(t_s, dtype=float)
-        g = np.asarray(gyro_counts, dtype=float)
-        if acc_mps2 is not None:
-            g = np.concatenate([g, np.asarray(acc_mps2, dtype=float)], axis=1)
-        n = len(t_s)
-        if n == 0:
-            return np.empty((0, 3))
-        d = np.diff(t_s)
-        if n > 1:
-            rate = 1.0 / (d[0] if n == 2 else float(np.median(d)))
-        elif rate_hz:
-            rate = rate_hz
-        elif len(self._history_t) and t_s[0] > self._history_t[-1]:
-            rate = 1.0 / (t_s[0] - self._history_t[-1])
-        else:
-            rate = None
-        window = max(3, int(round(self.settings.window_s * rate))) if rate else self._window
-        self._window = window
-        k = g.shape[1]
-        if self._history.shape[1] != k:
-            self._history = np.empty((0, k))
-            self._history_t = np.empty(0)
-        h = len(self._history_t)
-        all_g = np.concatenate([self._history, g]) if h else g
-        if n <= min(_FEW, window - 1) and h == window - 1:
-            mean, still = self._few(g, window)
-        else:
-            mean, still = self._many(all_g, h, n, window)
-        dt = np.concatenate([[t_s[0] - self._history_t[-1] if h else 0.0], d])
-        gain = np.where(still, np.minimum(1.0, dt / self.settings.time_constant_s), 0.0)
-        out = np.empty((n, 3))
-        bias = self.bias_counts
-        max_offset = self.settings.max_offset_dps * self._counts_per_dps
-        at = 0
-        for i in np.flatnonzero(still).tolist():
-            out[at:i] = bias
-            if self._needs_rest:
-                bias, self._needs_rest = mean[i].copy(), False
-            elif gain[i] and np.all(np.abs(mean[i] - bias) < max_offset):
-                bias = bias + gain[i] * (mean[i] - bias)
-            out[i] = bias
-            at = i + 1
-        out[at:] = bias
-        self.bias_counts = bias
-        keep = max(window - 1, 0)
-        all_t = np.concatenate([self._history_t, t_s]) if h else t_s
-        self._history_t, self._history = all_t[-keep:], all_g[-keep:]
-        self._sums = None if n > min(_FEW, window - 1) or h != window - 1 else self._sums
-        return out
-
-    def _still(self, sd: np.ndarray) -> np.ndarray:
-        ok = np.all(sd[..., :3] < self.settings.still_dps * self._counts_per_dps, axis=-1)
-        if sd.shape[-1] > 3:
-            ok &= np.all(sd[..., 3:] < self.settings.still_acc_mps2, axis=-1)
-        return ok
-
-    def _many(self, all_g: np.ndarray, h: int, n: int, window: int):
-        """Every new sample's trailing window at once (a recording, or the stream's start)."""
-        n_short = min(n, max(0, window - 1 - h))
-        still = np.zeros(n, dtype=bool)
-        mean = np.zeros((n, 3))
-        if n_short < n:
-            windows = sliding_window_view(all_g, window, axis=0)[h + n_short - window + 1:]
-            mean[n_short:] = windows[:, :3].mean(axis=-1)
-            still[n_short:] = self._still(windows.std(axis=-1))
-        return mean, still
-
-    def _few(self, g: np.ndarray, window: int):
-        """A few new samples (a live block) against running sums over the kept history: the
-        same windows as :meth:`_many` without touching the whole history each time. The sums
-        are of samples minus a reference (the first one), so that they do not lose digits."""
-        history = self._history
-        if self._sums is None or self._sums[3] != window or self._sums[4] >= _RESUM_EVERY:
-            ref = history[0].copy()
-            r = history - ref
-            self._sums = [ref, r.sum(axis=0), (r * r).sum(axis=0), window, 0]
-        ref, s1, s2, _, calls = self._sums
-        n = len(g)
-        r = g - ref
-        leaving = history[:n] - ref  # the oldest samples leave as the new ones come
-        c_in, c_out = np.cumsum(r, axis=0), np.cumsum(leaving, axis=0)
-        c_in2, c_out2 = np.cumsum(r * r, axis=0), np.cumsum(leaving * leaving, axis=0)
-        sum1 = s1 + c_in - (c_out - leaving)
-        sum2 = s2 + c_in2 - (c_out2 - leaving * leaving)
-        m = sum1 / window
-        sd = np.sqrt(np.maximum(sum2 / window - m * m, 0.0))
-        mean = m[:, :3] + ref[:3]
-        self._sums = [ref, s1 + c_in[-1] - c_out[-1], s2 + c_in2[-1] - c_out2[-1], window, calls + 1]
-        return mean, self._still(sd)

@@ -6,6 +6,7 @@ Each job returns the lines it wants printed; the command line prints them.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ from hmi.calibration.magnetometer import (
     MinMaxCalibrator,
     align_to_accelerometer,
 )
+from hmi.calibration.noise import NoiseFigures, pose_noise
 from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError, OutputFileError
 from hmi.files import atomic_write, check_output, same_file
@@ -81,9 +83,12 @@ def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> 
 
 
 def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
-                    gravity_mps2: float, storing: Storing, base: str | None = None) -> list[str]:
+                    gravity_mps2: float, storing: Storing, base: str | None = None,
+                    settings_for: Callable[[NoiseFigures], dict] | None = None) -> list[str]:
     """``hmi calibrate accel``: find the still poses in one recording, fit the 8- and 9-parameter
-    models, store the chosen one in the calibration file."""
+    models, store the chosen one in the calibration file. With ``settings_for``, the white
+    noise within the poses and the settings it gives are stored with it (in the same write),
+    unless the file holds a measurement from a long still recording."""
     cal = start_file(out, base, [rec_path], storing)
     rec = read_recording(rec_path, sensor)
     claim_sensor(cal, rec, base or out, rec_path)
@@ -100,6 +105,16 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
             gravity_mps2=gravity_mps2, coverage=coverage,
             pose_residuals_mps2=chosen.residuals_mps2_.tolist(),
             compared={f.model: f.residual_rms_mps2 for f in fits.values()}))
+    noise_lines = []
+    if settings_for is not None:
+        if cal.noise and cal.noise.get("gyro_rate_walk_dps_per_sqrt_s") is not None:
+            noise_lines = ["(the noise measured on a long still recording is kept)"]
+        else:
+            with_new = cf.WispCalibration(cal.sensor_id, {**cal.sections, "accelerometer": section})
+            noise = pose_noise(with_new, rec, rec_path)
+            if noise is not None:
+                cal.noise, cal.fusion = noise.to_dict(), settings_for(noise)
+                noise_lines = [f"settings from {cal.fusion['source']}"]
     cf.save(out, cal, "accelerometer", section, keep_worse=storing.keep_worse,
             accept_poor_fit=storing.accept_poor_fit)
     lines = [f"{coverage['n_poses']} still poses; {chosen.model}: residual "
@@ -108,7 +123,7 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
         if f is not chosen:
             lines.append(f"(the {f.model} model: {f.residual_rms_mps2 * 1000:.2f} mm/s^2)")
     lines.append(f"wrote the accelerometer calibration to {out}")
-    return lines
+    return lines + noise_lines
 
 
 def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,

@@ -15,6 +15,7 @@ Calibrate one WISP, step by step, into one JSON file (docs/calibration.md):
   hmi calibrate accel REC.csv --out CAL.json
   hmi calibrate gyro --cal CAL.json --run REC.csv ENC.csv [--run ...] --out CAL.json
   hmi calibrate mag REC.csv --cal CAL.json --out CAL.json
+  hmi calibrate noise STILL.csv --cal CAL.json --out CAL.json   (optional: 20 min lying still)
   hmi calibrate apply --cal CAL.json IN.csv --out OUT.csv
   hmi calibrate report --cal CAL.json --accel REC.csv ... --out FOLDER
 Recordings are CSV: t_s, then raw counts acc_x..mag_z (extra columns ignored)."""
@@ -79,6 +80,18 @@ def add_parsers(sub) -> None:
                    "still poses of this recording (e.g. the accelerometer's)")
     common(p)
 
+    p = steps.add_parser("noise", help="the sensor's noise, from a recording of it lying still",
+                         description="Measures the gyroscope's and accelerometer's noise on a "
+                         "recording of the sensor lying still (20 minutes or more give the "
+                         "Allan deviation: bias instability and bias walk; shorter ones the "
+                         "white noise only) and stores it with the live chain's settings that "
+                         "follow from it (docs/fusion.md). hmi calibrate accel measures the "
+                         "white noise on its poses already.")
+    p.add_argument("recording", metavar="STILL.csv")
+    p.add_argument("--cal", required=True, metavar="CAL.json",
+                   help="file with the accelerometer (and gyroscope) calibration")
+    common(p)
+
     p = steps.add_parser("apply", help="add calibrated columns to a recording",
                          description="Writes IN's columns plus acc_*_mps2, gyro_*_dps, "
                          "mag_*_norm. A recording that starts at rest takes its gyroscope bias "
@@ -107,7 +120,7 @@ def add_parsers(sub) -> None:
     rig = sub.add_parser("rig", help="simulated calibration rig runs as CSV files",
                          description="Runs one of the paper's calibration rigs with a simulated "
                          "WISP and writes OUT.csv (and OUT.enc.csv) with the truth beside.")
-    rig.add_argument("rig", choices=("fixture", "pendulum", "hand", "gimbal"))
+    rig.add_argument("rig", choices=("fixture", "pendulum", "hand", "gimbal", "still"))
     rig.add_argument("--seed", type=int, default=1)
     rig.add_argument("--sensor", type=int, default=1, help="which simulated WISP (default 1)")
     rig.add_argument("--orientation", type=int, default=0, choices=range(18), metavar="0-17",
@@ -116,6 +129,8 @@ def add_parsers(sub) -> None:
                      help="gimbal: which axis points up")
     rig.add_argument("--feedback", action="store_true",
                      help="hand: follow live coverage feedback (aim until within a degree)")
+    rig.add_argument("--minutes", type=float, default=21.0,
+                     help="still: how long the sensor lies still (default 21)")
     rig.add_argument("--out", required=True, metavar="PREFIX")
     rig.add_argument("--force", action="store_true", help="replace PREFIX.csv and the files beside it")
 
@@ -127,9 +142,11 @@ def rig(args, _console) -> list[str]:
     for suffix in suffixes:
         check_output(args.out + suffix, force=args.force)
 
+    if args.rig == "still" and not 0.05 <= args.minutes <= 240:
+        raise CalibrationError("--minutes must be between 0.05 and 240")
     return write_rig(args.rig, seed=args.seed, sensor=args.sensor, out=args.out,
                      orientation=args.orientation, mounting=args.mounting,
-                     feedback=args.feedback)
+                     feedback=args.feedback, minutes=args.minutes)
 
 
 def calibrate(args, console) -> list[str]:
@@ -139,9 +156,16 @@ def calibrate(args, console) -> list[str]:
                            keep_worse=getattr(args, "keep_worse", False),
                            accept_poor_fit=getattr(args, "accept_poor_fit", False))
     if args.step == "accel":
+        from hmi.fusion.noise_job import chain_dict
+
         return jobs.calibrate_accel(args.recording, args.out, sensor=args.sensor,
                                     model=args.model, gravity_mps2=args.gravity,
-                                    storing=storing, base=args.cal)
+                                    storing=storing, base=args.cal, settings_for=chain_dict)
+    if args.step == "noise":
+        from hmi.fusion.noise_job import calibrate_noise
+
+        return calibrate_noise(args.recording, args.cal, args.out, sensor=args.sensor,
+                               storing=storing)
     if args.step == "gyro":
         return jobs.calibrate_gyro(args.cal, [tuple(r) for r in args.run], args.out,
                                    sensor=args.sensor, storing=storing, poses_path=args.poses)

@@ -12,7 +12,8 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("fuse", help="orientation, angles and rates for a recording",
                        description="Fuses a recording (calibrated columns, or raw counts with "
                        "--cal) into q_w,q_x,q_y,q_z (sensor to earth, North-West-Up), angles "
-                       "from the neutral pose (the first still second) and rates, per sample.")
+                       "from the neutral pose (the first still second) and rates, one row per "
+                       "input row. Looks ahead (forward and backward) unless --live.")
     p.add_argument("input", metavar="IN.csv")
     p.add_argument("--out", required=True, metavar="OUT.csv")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")
@@ -21,6 +22,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--rate", type=sample_rate, default=None, metavar="HZ",
                    help="sample rate (default: from t_s)")
     p.add_argument("--no-mag", action="store_true", help="ignore the magnetometer (heading drifts)")
+    p.add_argument("--live", action="store_true",
+                   help="the causal filter hmi run uses (default: look ahead, more accurate)")
     p.add_argument("--site", choices=SITES, default="sensor",
                    help="name the angles for this body site (the sensor's axes on the segment's)")
 
@@ -46,7 +49,7 @@ def fuse(args, _console) -> list[str]:
 
     check_output(args.out, force=args.force, inputs=[args.input, args.cal])
     return fuse_csv(args.input, args.out, cal_path=args.cal, sensor=args.sensor,
-                    rate_hz=args.rate, use_mag=not args.no_mag, site=args.site)
+                    rate_hz=args.rate, use_mag=not args.no_mag, site=args.site, live=args.live)
 
 
 def rom(args, console) -> list[str]:

@@ -41,6 +41,10 @@ class BodySite(Enum):
     UPPER_ARM = ("upper_arm", ("abduction", "flexion", "rotation"), "-X")
     """Hanging in neutral (X points down the arm)."""
     FOOT = ("foot", ("turn", "pitch", "roll"), "+Z")
+    """On the instep: X along the foot (toes), Y left, Z up; pitch toes down +."""
+    SHANK = ("shank", ("turn", "swing", "roll"), "+Z")
+    """On the front of the shin: Z up along the shank, X forward, Y left; swing: the foot
+    end backwards + (about Y, as pitch is for the foot)."""
 
     @property
     def label(self) -> str:

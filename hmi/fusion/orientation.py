@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from vqf import VQF
+from vqf import VQF, offlineVQF
 
 from hmi.calibration.apply import CalibratedBlock
 from hmi.fusion import quaternion
@@ -42,19 +42,61 @@ FLAG_REST = 16
 
 @dataclass(frozen=True)
 class FusionSettings:
-    """VQF's settings as wisp-hmi uses them; the defaults are documented in docs/fusion.md."""
+    """VQF's settings as wisp-hmi uses them; the defaults are documented in docs/fusion.md
+    (VQF's own, which held on real recordings where settings tuned on the simulator did not)."""
 
     sample_rate_hz: float | None = None
     """None: the rate of the first block (``CalibratedBlock.rate_hz``): any sensor's."""
     use_magnetometer: bool = True
-    tau_acc_s: float = 1.5
+    tau_acc_s: float = 3.0
     """Accelerometer correction time constant (larger: trusts the gyroscope longer)."""
-    tau_mag_s: float = 5.0
+    tau_mag_s: float = 9.0
     rest_bias_estimation: bool = True
     motion_bias_estimation: bool = True
     mag_disturbance_rejection: bool = True
+    rest_gyro_dps: float = 2.0
+    """Rest: the rate's deviation from its low-pass stays below this (VQF's restThGyr)."""
+    rest_acc_mps2: float = 0.5
+    """Rest: the accelerometer's deviation from its low-pass stays below this (restThAcc)."""
+    bias_clip_dps: float = 2.0
+    """The largest gyroscope bias the filter may learn; a steady rate above it is never rest
+    (VQF's biasClip): a slow turn faster than this is never taken for bias."""
+    bias_vertical_forgetting: float = 0.0001
+    """How fast the motion bias estimate forgets its vertical part, which motion cannot
+    observe (VQF's biasVerticalForgettingFactor)."""
     saturation_dps: float = 0.97 * parts.GYRO_RANGE_DPS
     stall_s: float = 1.0
+
+    def vqf_params(self) -> dict:
+        return dict(tauAcc=self.tau_acc_s, tauMag=self.tau_mag_s,
+                    restBiasEstEnabled=self.rest_bias_estimation,
+                    motionBiasEstEnabled=self.motion_bias_estimation,
+                    magDistRejectionEnabled=self.mag_disturbance_rejection,
+                    restThGyr=self.rest_gyro_dps, restThAcc=self.rest_acc_mps2,
+                    biasClip=self.bias_clip_dps,
+                    biasVerticalForgettingFactor=self.bias_vertical_forgetting)
+
+
+class RateIncrements:
+    """Angular rate samples turned into the rate whose one-step integration is the rotation
+    between two samples to second order: the trapezoid of the two samples plus the coning
+    term ``T^2/12 w0 x w1`` (Bortz 1971; the rotation vector of a linearly varying rate).
+    VQF integrates each sample as a constant rate over the step before it, which is half a
+    sample late and first order: at 40 Hz a fast turn turns 10-25 deg between samples.
+    Keeps the last sample, so blocks can come one by one."""
+
+    def __init__(self) -> None:
+        self._last: np.ndarray | None = None
+
+    def __call__(self, gyro_rps: np.ndarray, dt_s: float) -> np.ndarray:
+        if not len(gyro_rps):
+            return gyro_rps
+        prev = np.empty_like(gyro_rps)
+        prev[0] = gyro_rps[0] if self._last is None else self._last
+        prev[1:] = gyro_rps[:-1]
+        self._last = gyro_rps[-1].copy()
+        return np.ascontiguousarray(0.5 * (prev + gyro_rps)
+                                    + np.cross(prev, gyro_rps) * (dt_s / 12.0))
 
 
 @dataclass(frozen=True)
@@ -100,17 +142,30 @@ class OrientationEstimator:
         self._last_raw: np.ndarray | None = None
 
     def _start(self, rate_hz: float) -> None:
-        s = self.settings
-        self.rate_hz = s.sample_rate_hz or rate_hz
-        self._vqf = VQF(1.0 / self.rate_hz, tauAcc=s.tau_acc_s, tauMag=s.tau_mag_s,
-                        restBiasEstEnabled=s.rest_bias_estimation,
-                        motionBiasEstEnabled=s.motion_bias_estimation,
-                        magDistRejectionEnabled=s.mag_disturbance_rejection)
+        self.rate_hz = self.settings.sample_rate_hz or rate_hz
+        self._vqf = VQF(1.0 / self.rate_hz, **self.settings.vqf_params())
+        self._increments = RateIncrements()
 
     def update(self, block: CalibratedBlock) -> OrientationBlock:
         """Fuse the next block (in time order); the filter starts at the first block's rate."""
         if self._vqf is None:
             self._start(block.rate_hz)
+        return self._fuse(block, self._vqf.updateBatch)
+
+    def smooth(self, block: CalibratedBlock) -> OrientationBlock:
+        """A whole recording at once, looking ahead: VQF's offline estimator (bias and
+        orientation forward and backward) on the same second-order rate increments. For
+        recordings (``hmi fuse``); the live stage uses :meth:`update`."""
+        self._start(block.rate_hz)
+        dt_s = 1.0 / self.rate_hz
+        params = self.settings.vqf_params()
+
+        def offline(gyro, acc, mag=None):
+            return offlineVQF(gyro, acc, mag, dt_s, params)
+
+        return self._fuse(block, offline)
+
+    def _fuse(self, block: CalibratedBlock, run) -> OrientationBlock:
         s = self.settings
         use_mag = s.use_magnetometer and block.mag_norm is not None
         values = np.concatenate([block.gyro_dps, block.acc_mps2] + ([block.mag_norm] if use_mag else []),
@@ -125,14 +180,14 @@ class OrientationEstimator:
         flags = np.zeros(n, dtype=np.uint8)
         if not whole:
             flags[:] |= FLAG_NAN_DROPPED  # the block lost samples
-        gyro = np.ascontiguousarray(np.radians(gyro_dps))
+        gyro = self._increments(np.radians(gyro_dps), 1.0 / self.rate_hz)
         acc = np.ascontiguousarray(acc)
         if use_mag:
-            out = self._vqf.updateBatch(gyro, acc, np.ascontiguousarray(block.mag_norm[keep]))
+            out = run(gyro, acc, np.ascontiguousarray(block.mag_norm[keep]))
             q = out["quat9D"]
             flags[out["magDistDetected"].astype(bool)] |= FLAG_MAG_DISTURBED
         else:
-            out = self._vqf.updateBatch(gyro, acc)
+            out = run(gyro, acc)
             q = out["quat6D"]
         flags[out["restDetected"].astype(bool)] |= FLAG_REST
         flags[(np.abs(gyro_dps) > s.saturation_dps).any(axis=1)] |= FLAG_GYRO_SATURATED
@@ -164,14 +219,18 @@ class OrientationEstimator:
 
 
 class FusionStage:
-    """The live fusion stage: one estimator per sensor, created on first sight."""
+    """The live fusion stage: one estimator per sensor, created on first sight, with that
+    sensor's settings (``per_sensor``) or ``settings``."""
 
-    def __init__(self, settings: FusionSettings = FusionSettings()):
+    def __init__(self, settings: FusionSettings = FusionSettings(),
+                 per_sensor: dict[int, FusionSettings] | None = None):
         self.settings = settings
+        self._per_sensor = per_sensor or {}
         self._filters: dict[int, OrientationEstimator] = {}
 
     def process(self, block: CalibratedBlock) -> OrientationBlock:
         est = self._filters.get(block.sensor_id)
         if est is None:
-            est = self._filters[block.sensor_id] = OrientationEstimator(self.settings)
+            est = self._filters[block.sensor_id] = OrientationEstimator(
+                self._per_sensor.get(block.sensor_id, self.settings))
         return est.update(block)

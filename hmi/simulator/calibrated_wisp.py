@@ -15,7 +15,9 @@ def calibrate_simulated_wisp(seed: int, sensor: int, pendulum_orientations=(0, 3
     from hmi.calibration.calibration_file import SensorCalibration, WispCalibration
     from hmi.calibration.gyroscope import PendulumCalibrator, PendulumRun
     from hmi.calibration.magnetometer import EllipsoidCalibrator, align_to_accelerometer
+    from hmi.calibration.noise import pose_noise
     from hmi.calibration.recording_csv import EncoderRecording, RawRecording
+    from hmi.fusion.noise_job import chain_dict
     from hmi.simulator import rigs
 
     def raw(run):
@@ -36,4 +38,7 @@ def calibrate_simulated_wisp(seed: int, sensor: int, pendulum_orientations=(0, 3
     rotation, _ = align_to_accelerometer(mu, up)
     mag = SensorCalibration(el.bias_counts_, rotation @ el.matrix_, "normalised", el.model,
                             el.residual_rms)
-    return WispCalibration(sensor, {"accelerometer": acc, "gyroscope": gyro, "magnetometer": mag})
+    cal = WispCalibration(sensor, {"accelerometer": acc, "gyroscope": gyro, "magnetometer": mag})
+    noise = pose_noise(cal, raw(fixture), "the simulated fixture")  # as hmi calibrate accel does
+    cal.noise, cal.fusion = noise.to_dict(), chain_dict(noise)
+    return cal

@@ -286,3 +286,58 @@ class Delayed(MotionScript):
 
     def position_m(self, t_s):
         return self.script.position_m(np.maximum(np.asarray(t_s, dtype=float) - self.start_s, 0.0))
+
+
+class Tremor(MotionScript):
+    """``script`` with a tremor on top: three sinusoids per axis of the segment (4-8 Hz,
+    ``amplitude_deg`` each, random phases), as a person with a head or hand tremor has."""
+
+    def __init__(self, script: MotionScript, rng: np.random.Generator, amplitude_deg: float = 0.3):
+        self._script = script
+        self._amp = np.radians(amplitude_deg) / np.sqrt(3)
+        self._f = rng.uniform(4.0, 8.0, (3, 3))
+        self._phase = rng.uniform(0, 2 * np.pi, (3, 3))
+
+    def rotation(self, t_s):
+        t = np.asarray(t_s, dtype=float)[:, None, None]
+        wobble = self._amp * np.sum(np.sin(2 * np.pi * self._f * t + self._phase), axis=2)
+        return self._script.rotation(t_s) * Rotation.from_rotvec(wobble)
+
+    def position_m(self, t_s):
+        return self._script.position_m(t_s)
+
+
+class SlowTurns(MotionScript):
+    """``script`` turned slowly about the vertical now and then: every ``every_s`` (on
+    average) a deliberate turn at ``rate_dps`` (1-2 deg/s) for 10-30 s, one way or the other,
+    and back later: following a slow thing with the eyes, turning in a wheelchair."""
+
+    def __init__(self, script: MotionScript, rng: np.random.Generator, duration_s: float,
+                 rate_dps=(1.0, 2.0), every_s: float = 60.0):
+        self._script = script
+        starts, rates, lengths = [], [], []
+        t = rng.uniform(10.0, every_s)
+        sign = 1.0
+        while t < duration_s:
+            starts.append(t)
+            rates.append(sign * rng.uniform(*rate_dps))
+            lengths.append(rng.uniform(10.0, 30.0))
+            sign = -sign
+            t += lengths[-1] + rng.uniform(0.5, 1.5) * every_s
+        self._turns = np.array([starts, rates, lengths]).reshape(3, -1)
+
+    def heading_deg(self, t_s) -> np.ndarray:
+        t = np.asarray(t_s, dtype=float)[:, None]
+        start, rate, length = self._turns
+        # each turn ramps its rate in and out over 1 s (no step in angular rate)
+        into, out = np.clip(t - start, 0.0, 1.0), np.clip(t - start - length + 1.0, 0.0, 1.0)
+        inside = np.clip(t - start, 0.0, length) - (into - into**2 / 2) - out**2 / 2
+        return np.sum(rate * inside, axis=1)
+
+    def rotation(self, t_s):
+        yaw = Rotation.from_euler("z", self.heading_deg(t_s)[:, None], degrees=True)
+        return yaw * self._script.rotation(t_s)
+
+    def position_m(self, t_s):
+        yaw = Rotation.from_euler("z", self.heading_deg(t_s)[:, None], degrees=True)
+        return yaw.apply(self._script.position_m(t_s))

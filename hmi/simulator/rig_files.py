@@ -11,11 +11,11 @@ from hmi.files import atomic_write
 from hmi.simulator import rigs
 from hmi.simulator.system import wisp_errors
 
-RIGS = ("fixture", "pendulum", "hand", "gimbal")
+RIGS = ("fixture", "pendulum", "hand", "gimbal", "still")
 
 
 def write_rig(rig: str, *, seed: int, sensor: int, out: str, orientation: int = 0,
-              mounting: str = "z-up", feedback: bool = False) -> list[str]:
+              mounting: str = "z-up", feedback: bool = False, minutes: float = 21.0) -> list[str]:
     """Run one rig and write OUT.csv (raw counts), OUT.enc.csv (encoder, when the rig has
     one), OUT.truth.csv (per-sample truth) and OUT.truth.json (the WISP's hidden errors)."""
     if rig == "fixture":
@@ -24,6 +24,8 @@ def write_rig(rig: str, *, seed: int, sensor: int, out: str, orientation: int = 
         run = rigs.pendulum_run(seed, sensor, orientation)
     elif rig == "hand":
         run = rigs.hand_rotation(seed, sensor, feedback=feedback)
+    elif rig == "still":
+        run = rigs.lying_still(seed, sensor, minutes * 60.0)
     else:
         run = rigs.motorised_gimbal(seed, sensor, mounting)
     write_recording_csv(f"{out}.csv", run.t_s, run.counts)

@@ -110,6 +110,15 @@ def static_fixture(seed: int, sensor_id: int, *, hold_s: float = 5.0, move_s: fl
     return RigRecording(t_s, counts, truth, static=static)
 
 
+def lying_still(seed: int, sensor_id: int, duration_s: float, *, run: int = 0) -> RigRecording:
+    """The sensor lying still on a table (for its noise: ``hmi calibrate noise``)."""
+    from hmi.simulator.motion import Rest
+
+    script = Rest(Rotation.from_euler("ZYX", [20.0, 3.0, -2.0], degrees=True))
+    t_s, counts, truth = _sample(rig_wisp(seed, sensor_id, script, 500 + run), duration_s)
+    return RigRecording(t_s, counts, truth, static=np.ones(len(t_s), dtype=bool))
+
+
 class _Pendulum(MotionScript):
     """Rest vertical, raised to horizontal and held, dropped: theta(t) about earth X."""
 

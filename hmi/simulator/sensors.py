@@ -40,18 +40,23 @@ class ChipModel:
     axis_spread_rad: float
 
 
-# Kionix KXP74: +-2 g, ratiometric 0.66 V/g at 3.3 V into a 12-bit ADC -> 819 counts/g
+# Kionix KXP74: +-2 g, ratiometric 0.66 V/g at 3.3 V into a 12-bit ADC -> 819 counts/g.
+# White noise 0.016 m/s^2 per sample: it was 0.008, half the paper's Table 1 accelerometer
+# error sd (0.011-0.016) and of the real BROAD sensor's (0.019 at 40 Hz, averaged; issue 14)
 ACCELEROMETER = ChipModel(
     part="Kionix KXP74", unit="m/s^2", counts_per_unit=parts.ACC_COUNTS_PER_MPS2,
-    zero_counts=parts.ZERO_COUNTS, range_units=parts.ACC_RANGE_MPS2, noise_units=0.008,
+    zero_counts=parts.ZERO_COUNTS, range_units=parts.ACC_RANGE_MPS2, noise_units=0.016,
     bias_walk_units_per_sqrt_s=0.00005,
     bias_spread_counts=25.0, scale_spread=0.02, axis_spread_rad=0.004,
 )
-# InvenSense IDG-300: +-500 deg/s, 2 mV/(deg/s) into a 12-bit ADC at 3.0 V -> 2.73 counts
+# InvenSense IDG-300: +-500 deg/s, 2 mV/(deg/s) into a 12-bit ADC at 3.0 V -> 2.73 counts.
+# White noise: the datasheet's 0.014 deg/s/sqrt(Hz) over its 140 Hz bandwidth, 0.2 deg/s
+# (it was 0.08, 4-6 x cleaner than the paper's Table 1 and too little to dither the ADC's
+# 0.37 deg/s step: the bias seen at rest then differed from the one in motion; docs/simulator.md)
 GYROSCOPE = ChipModel(
     part="InvenSense IDG-300 (x, y) + second chip (z)", unit="deg/s",
     counts_per_unit=parts.GYRO_COUNTS_PER_DPS, zero_counts=parts.ZERO_COUNTS,
-    range_units=parts.GYRO_RANGE_DPS, noise_units=0.08,
+    range_units=parts.GYRO_RANGE_DPS, noise_units=0.2,
     bias_walk_units_per_sqrt_s=0.02, bias_spread_counts=20.0, scale_spread=0.03,
     axis_spread_rad=0.012,
 )
