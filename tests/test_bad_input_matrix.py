@@ -78,6 +78,11 @@ def commands(slot: Path, good: Path, out: Path) -> dict[str, tuple[str, list[str
         "calibrate report": ("cal", ["calibrate", "report", "--cal", s, "--accel", g["csv"], "--out", o]),
         "fuse": ("calibrated", ["fuse", s, "--out", o]),
         "fuse --cal": ("cal", ["fuse", g["csv"], "--cal", s, "--out", o]),
+        "fuse --live": ("calibrated", ["fuse", s, "--out", o, "--live"]),
+        "calibrate noise": ("csv", ["calibrate", "noise", s, "--cal", g["cal"], "--out", o]),
+        "calibrate noise --cal": ("cal", ["calibrate", "noise", g["csv"], "--cal", s, "--out", o]),
+        "gait": ("calibrated", ["gait", s, "--out", o]),
+        "gait --cal": ("cal", ["gait", g["csv"], "--cal", s, "--out", o]),
         "recognize --model": ("model", ["recognize", "--model", s, "--input", g["calibrated"], "--out", o]),
         "recognize --input": ("calibrated", ["recognize", "--model", g["model"], "--input", s, "--out", o]),
         "profile show": ("profile", ["profile", "show", s]),
@@ -141,6 +146,7 @@ def test_every_command_refuses_bad_files_in_one_line(good, tmp_path, capsys, mon
         # a file cut short can still be one: a log reads back every whole record, the first
         # third of a profile can be a smaller valid profile, fuse skips (and counts) a torn row
         assert kind in ("log", "capture", "profile", "calibrated"), f"{name} took a truncated {kind}"
+        assert not name.startswith("gait")  # a third of a still recording has no strides
     else:
         one_line_refusal(code, err, job)
         after = fingerprint(work)

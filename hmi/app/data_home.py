@@ -18,7 +18,7 @@ import platformdirs
 from hmi.errors import HmiError
 
 APP_NAME = "wisp-hmi"
-KINDS = ("calibrations", "recordings", "models", "rom", "profiles")
+KINDS = ("calibrations", "recordings", "models", "rom", "gait", "profiles")
 _USER_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 

@@ -17,7 +17,7 @@ from typing import Any
 from hmi.vocabulary import SELECTABLE_MODES, ActionKind, Button
 
 SCHEMA_VERSION = 1
-SITES = ("head", "shoulder", "wrist", "forearm", "upper_arm", "foot", "sensor")
+SITES = ("head", "shoulder", "wrist", "forearm", "upper_arm", "foot", "shank", "sensor")
 """Body sites a sensor can be worn on (the fusion stage's BodySite labels)."""
 _REQUIRED: Any = dataclasses.MISSING
 
