@@ -77,6 +77,9 @@ class FusionSettings:
                     biasVerticalForgettingFactor=self.bias_vertical_forgetting)
 
 
+_FEW_ROWS = 8
+
+
 class RateIncrements:
     """Angular rate samples turned into the rate whose one-step integration is the rotation
     between two samples to second order: the trapezoid of the two samples plus the coning
@@ -91,12 +94,27 @@ class RateIncrements:
     def __call__(self, gyro_rps: np.ndarray, dt_s: float) -> np.ndarray:
         if not len(gyro_rps):
             return gyro_rps
+        if len(gyro_rps) <= _FEW_ROWS:  # a live block: plain floats beat numpy's overheads
+            return self._few(gyro_rps, dt_s)
         prev = np.empty_like(gyro_rps)
         prev[0] = gyro_rps[0] if self._last is None else self._last
         prev[1:] = gyro_rps[:-1]
         self._last = gyro_rps[-1].copy()
         return np.ascontiguousarray(0.5 * (prev + gyro_rps)
                                     + np.cross(prev, gyro_rps) * (dt_s / 12.0))
+
+    def _few(self, gyro_rps: np.ndarray, dt_s: float) -> np.ndarray:
+        rows = gyro_rps.tolist()
+        a = rows[0] if self._last is None else self._last.tolist()
+        k = dt_s / 12.0
+        out = []
+        for b in rows:
+            out.append([0.5 * (a[0] + b[0]) + k * (a[1] * b[2] - a[2] * b[1]),
+                        0.5 * (a[1] + b[1]) + k * (a[2] * b[0] - a[0] * b[2]),
+                        0.5 * (a[2] + b[2]) + k * (a[0] * b[1] - a[1] * b[0])])
+            a = b
+        self._last = gyro_rps[-1].copy()
+        return np.array(out)
 
 
 @dataclass(frozen=True)
