@@ -64,8 +64,13 @@ def add_parsers(sub) -> None:
                    help="only this sensor's rows; repeat for more (default: every sensor)")
     p.add_argument("--force", action="store_true", help="replace OUT if it exists")
 
-    sub.add_parser("ports", help="list the serial ports of this computer",
-                   description="Lists serial ports, to find the base station's.")
+    for name in ("devices", "ports"):
+        p = sub.add_parser(name, help="what is plugged in and usable: serial ports and "
+                           "controllers" + (" (the same as hmi devices)" if name == "ports" else ""),
+                           description="Lists the serial ports (a WISP base station) and the "
+                           "known game controllers among the HID devices, with what each offers, "
+                           "and what to do when one is there but cannot be opened.")
+        p.add_argument("--json", action="store_true", help="a JSON list, for scripts")
 
     p = sub.add_parser("paths", help="where each user's data is kept",
                        description="Prints the data folders of a user (set WISP_HMI_HOME to "
@@ -118,14 +123,23 @@ def export(args, console) -> None:
                sensors=args.sensor)
 
 
-def ports(_args, _console) -> list[str]:
-    from serial.tools import list_ports
+def devices(args, _console) -> list[str]:
+    import json
 
-    found = list(list_ports.comports())
+    from hmi.errors import SourceError
+    from hmi.io.devices import as_dicts, hid_devices, serial_devices
+
+    found, notes = serial_devices(), []
+    try:
+        found += hid_devices()
+    except SourceError as exc:
+        notes.append(f"HID devices not listed: {exc}")
+    if args.json:
+        return [json.dumps(as_dicts(found), indent=1)]
     if not found:
-        return ["no serial ports found: plug in the base station (or run `hmi simulate` for "
-                "a simulated one)"]
-    return [f"{port.device}\t{port.description}" for port in found]
+        return notes + ["nothing found: plug in the base station or a controller (or run "
+                        "`hmi simulate` for a simulated base station)"]
+    return notes + [d.line() for d in found]
 
 
 def paths(args, _console) -> list[str]:
@@ -136,4 +150,4 @@ def paths(args, _console) -> list[str]:
 
 
 JOBS = {"monitor": monitor, "simulate": simulate, "record": record, "replay": replay,
-        "export": export, "ports": ports, "paths": paths}
+        "export": export, "devices": devices, "ports": devices, "paths": paths}
