@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmi.calibration.bias_tracker import BiasTrackerSettings, RestBiasTracker
+from hmi.calibration.bias_tracker import BiasTrackerSettings, RestBiasTracker, tracker_settings
 from hmi.calibration.calibration_file import WispCalibration
 from hmi.calibration.gyroscope import rest_at_start
 from hmi.calibration.recording_csv import RawRecording
@@ -57,7 +57,8 @@ def calibrate_recording(cal: WispCalibration, rec: RawRecording,
             notes.append("the recording does not start at rest: the stored gyroscope bias is "
                          "used until the first still second (start recordings with 3 s of rest)")
         if track_gyro_bias:
-            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS, from_first_rest=from_rest)
+            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS, tracker_settings(cal.fusion),
+                                      from_first_rest=from_rest)
             acc = cal.get("accelerometer")
             biases = tracker.update(rec.t_s, counts, acc.apply(rec.group("acc"))
                                     if acc is not None and rec.has("acc") else None)
@@ -109,8 +110,10 @@ class StreamCalibrator:
     of the stream, and is tracked at rest from then on."""
 
     def __init__(self, calibrations: dict[int, WispCalibration],
-                 tracker: BiasTrackerSettings = BiasTrackerSettings(),
+                 tracker: BiasTrackerSettings | None = None,
                  per_sensor: dict[int, BiasTrackerSettings] | None = None):
+        """The tracker's settings: ``per_sensor``'s, else ``tracker``, else those the
+        sensor's calibration file holds (docs/fusion.md)."""
         self._cals = calibrations
         self._tracker_settings = tracker
         self._per_sensor = per_sensor or {}
@@ -128,7 +131,8 @@ class StreamCalibrator:
         if tracker is None:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
                 gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS,
-                self._per_sensor.get(block.sensor_id, self._tracker_settings), from_first_rest=True)
+                self._per_sensor.get(block.sensor_id, self._tracker_settings
+                                     or tracker_settings(cal.fusion)), from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
         bias = tracker.update(block.t_s, counts[:, 3:6], acc, rate_hz=block.rate_hz)

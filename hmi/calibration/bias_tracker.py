@@ -47,6 +47,14 @@ class BiasTrackerSettings:
     deliberate movement (and a slow turn) still does. None: the raw signals."""
 
 
+def tracker_settings(fusion: dict | None) -> BiasTrackerSettings:
+    """The tracker's settings a calibration file's ``fusion`` section holds (its
+    ``tracker_*`` entries, docs/fusion.md), else the defaults."""
+    values = {k[len("tracker_"):]: float(v) for k, v in (fusion or {}).items()
+              if k.startswith("tracker_") and k[len("tracker_"):] in BiasTrackerSettings.__dataclass_fields__}
+    return BiasTrackerSettings(**values)
+
+
 _FEW = 8
 """Blocks up to this many samples update running sums (live); longer ones are computed whole."""
 _RESUM_EVERY = 2000

@@ -68,7 +68,7 @@ def gait(args, _console) -> list[str]:
 
     from hmi.fusion.fuse_job import load_calibrated
 
-    t_s, _acc, gyro, _mag = load_calibrated(args.input, args.cal, args.sensor)
+    t_s, _acc, gyro, _mag, _ = load_calibrated(args.input, args.cal, args.sensor)
     rate = 1.0 / float(np.median(np.diff(t_s)))
     note = (f"{rate:.0f} Hz: events are found to about a sample ({1e3 / rate:.0f} ms) and "
             "refined between samples; docs/gait.md gives the errors measured at 40 Hz"

@@ -67,8 +67,9 @@ def chain_settings(t_s, acc, gyro, cal_path: str | None, *, rate_hz: float, use_
 
 
 def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
-    """A recording's calibrated columns (or raw counts calibrated with ``cal_path``) for one
-    sensor."""
+    """A recording's calibrated columns (or raw counts calibrated with ``cal_path``, the
+    gyroscope's bias then tracked already, with the file's tracker settings) for one sensor,
+    and whether the bias was tracked."""
     header, rows = read_table(path)
     acc, gyro, mag = (CALIBRATED_COLUMNS[s] for s in ("accelerometer", "gyroscope", "magnetometer"))
     if header[0] != "t_s":
@@ -85,7 +86,7 @@ def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
             raise HmiError(f"{path}: some t_s values are missing: every row needs its time")
         check_time(path, t_s)
         return (t_s, np.column_stack([v[c] for c in acc]), np.column_stack([v[c] for c in gyro]),
-                np.column_stack([v[c] for c in mag]) if mag[0] in v else None)
+                np.column_stack([v[c] for c in mag]) if mag[0] in v else None, False)
     if cal_path is None:
         raise HmiError(f"{path} has no calibrated columns ({', '.join((*acc, *gyro))}): give "
                        "--cal CAL.json to calibrate its raw counts, or run hmi calibrate apply")
@@ -93,14 +94,14 @@ def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
     arrays, _ = calibrate_recording(cf.load(cal_path), rec)
     if "accelerometer" not in arrays or "gyroscope" not in arrays:
         raise HmiError(f"{cal_path} lacks the accelerometer or gyroscope calibration")
-    return rec.t_s, arrays["accelerometer"], arrays["gyroscope"], arrays.get("magnetometer")
+    return rec.t_s, arrays["accelerometer"], arrays["gyroscope"], arrays.get("magnetometer"), True
 
 
 def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
              rate_hz: float | None, use_mag: bool, site: str, live: bool = False) -> list[str]:
     """``hmi fuse``: orientation, angles and rates per sample of a recording, written to
     ``out``: looking ahead, or with ``live`` the causal filter of ``hmi run``."""
-    t_s, acc, gyro, mag = load_calibrated(path, cal_path, sensor)
+    t_s, acc, gyro, mag, tracked = load_calibrated(path, cal_path, sensor)
     notes = []
     steps = np.diff(t_s)
     inferred = 1.0 / np.median(steps)
@@ -115,12 +116,12 @@ def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
         notes.append("no magnetometer columns: heading is relative to the start and drifts slowly")
     chain, bias_dps = chain_settings(t_s, acc, gyro, cal_path, rate_hz=rate, use_mag=use_mag,
                                      live=live)
-    if live:  # the calibration stage's bias tracker, as hmi run has it
+    if live and not tracked:  # the calibration stage's bias tracker, as hmi run has it
         ok = np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1)
         tracker = RestBiasTracker(bias_dps, 1.0, chain.tracker, from_first_rest=True)
         gyro = gyro.copy()
         gyro[ok] -= tracker.update(t_s[ok], gyro[ok], acc[ok], rate_hz=rate)
-    else:
+    elif not live:
         gyro = gyro - bias_dps
     notes.append(("live: the causal chain of hmi run" if live else
                   "looking ahead: forward and backward over the whole recording")

@@ -26,7 +26,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from hmi.calibration.bias_tracker import BiasTrackerSettings
+from hmi.calibration.bias_tracker import BiasTrackerSettings, tracker_settings
 from hmi.calibration.noise import NoiseFigures
 from hmi.fusion.orientation import FusionSettings
 
@@ -70,8 +70,7 @@ class ChainSettings:
     def from_dict(cls, d: dict, fusion: FusionSettings = LIVE_FUSION) -> "ChainSettings":
         f = {k: float(d[k]) for k in ("tau_acc_s", "tau_mag_s", "rest_gyro_dps", "rest_acc_mps2")
              if k in d}
-        t = {k[len("tracker_"):]: float(d[k]) for k in d if k.startswith("tracker_")}
-        return cls(dataclasses.replace(fusion, **f), BiasTrackerSettings(**t),
+        return cls(dataclasses.replace(fusion, **f), tracker_settings(d),
                    f"the calibration file ({d.get('source', 'no source given')})")
 
 
