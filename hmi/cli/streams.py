@@ -54,8 +54,10 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("export", help="a log or byte capture as CSV for spreadsheets",
                        description="Writes one row per sample: t_s (seconds, sensor clock), "
-                       "sensor, then the raw counts acc_x..mag_z.")
-    p.add_argument("file", metavar="IN", help="a log or a byte capture")
+                       "sensor, then the raw counts acc_x..mag_z. A text HID capture of a "
+                       "PlayStation controller (first line '# device=KIND', docs/sensors.md) "
+                       "gives its raw counts and its factory-calibrated columns.")
+    p.add_argument("file", metavar="IN", help="a log, a byte capture or a text HID capture")
     p.add_argument("--csv", required=True, metavar="OUT", help="CSV file to write")
     p.add_argument("--cal", action="append", default=[], metavar="CAL.json",
                    help="add calibrated columns (acc_*_mps2, gyro_*_dps, mag_*_norm) for the "
@@ -115,12 +117,36 @@ def replay(args, console) -> None:
     run_replay(path=args.file, fast=args.fast, console=console)
 
 
-def export(args, console) -> None:
+def export(args, console):
     from hmi.app.streaming import run_export
+    from hmi.io.hid_capture import is_capture
 
     check_output(args.csv, force=args.force, inputs=[args.file, *args.cal])
+    if is_capture(args.file):
+        return export_hid_capture(args)
     run_export(path=args.file, csv_path=args.csv, console=console, cal_paths=args.cal,
                sensors=args.sensor)
+
+
+def export_hid_capture(args) -> list[str]:
+    """A text HID capture (a controller's reports) as CSV on the device's clock."""
+    from hmi.errors import HmiError
+    from hmi.files import atomic_write
+    from hmi.io.hid_capture import csv_lines, read_capture
+
+    if args.cal or args.sensor:
+        raise HmiError("a controller capture carries its own factory calibration and one "
+                       "device: leave out --cal and --sensor")
+    cap = read_capture(args.file)
+    atomic_write(args.csv, csv_lines(cap))
+    notes = [f"{cap.kind}: {len(cap.t_s)} reports over {cap.t_s[-1]:.2f} s on the device's "
+             f"clock ({len(cap.t_s) / max(cap.t_s[-1], 1e-9):.0f} Hz); {cap.calibration.source}"]
+    if cap.crc_failures:
+        notes.append(f"{cap.crc_failures} Bluetooth reports failed their CRC and were dropped")
+    if cap.other_reports:
+        notes.append(f"{cap.other_reports} reports of another id were skipped (a Bluetooth "
+                     "controller sends reduced reports until it is switched to full ones)")
+    return notes + [f"wrote {len(cap.t_s)} rows to {args.csv}"]
 
 
 def devices(args, _console) -> list[str]:

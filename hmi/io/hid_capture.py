@@ -1,0 +1,125 @@
+"""Text HID captures made with other tools (docs/sensors.md): a first line ``# device=KIND``,
+optional ``# feature=HEX`` lines (feature-report replies, report id first) and ``# spi=ADDR:HEX``
+lines (Switch SPI reads), then one line per input report ``HOST_T_S,HEX`` — the bytes as
+hidapi's ``read()`` returns them. Decoded on the device's own clock; Bluetooth reports that
+fail their CRC are counted and dropped, never passed on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hmi.errors import SourceError
+from hmi.io import hid_reports
+from hmi.io.devices import DEVICE_KINDS
+
+MAGIC = "# device="
+
+
+@dataclass(frozen=True)
+class HidCapture:
+    """A decoded capture: per report the device time, the raw counts and the calibrated values."""
+
+    kind: str
+    t_s: np.ndarray
+    """(n,) the device's clock, unwrapped, seconds from its first report."""
+    host_t_s: np.ndarray
+    counts: np.ndarray
+    """(n, 6) int: accelerometer x, y, z, gyroscope x, y, z as the device sends them."""
+    acc_mps2: np.ndarray
+    gyro_dps: np.ndarray
+    battery_level: np.ndarray
+    calibration: hid_reports.Calibration
+    crc_failures: int
+    other_reports: int
+
+
+def is_capture(path: str) -> bool:
+    """Whether ``path`` starts as a text HID capture does."""
+    try:
+        with open(path, "rb") as f:
+            return f.read(len(MAGIC)) == MAGIC.encode()
+    except OSError:
+        return False
+
+
+def _unwrap(stamps: list[int], host: np.ndarray, bits: int, step_s: float) -> np.ndarray:
+    """Device time from a wrapping counter; across a gap longer than half its period the host
+    clock says how many times it wrapped."""
+    period = (1 << bits) * step_s
+    out = np.zeros(len(stamps))
+    for i in range(1, len(stamps)):
+        d = ((stamps[i] - stamps[i - 1]) % (1 << bits)) * step_s
+        gap = host[i] - host[i - 1]
+        if gap > period / 2:
+            d += round((gap - d) / period) * period
+        out[i] = out[i - 1] + d
+    return out
+
+
+def read_capture(path: str) -> HidCapture:
+    """A text HID capture, decoded; a malformed one is refused with the line that is wrong."""
+    try:
+        with open(path, encoding="ascii") as f:
+            lines = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SourceError(f"cannot read {path} as a text HID capture ({exc})") from None
+    if not lines or not lines[0].startswith(MAGIC):
+        raise SourceError(f"{path} is not a text HID capture: its first line must be '# device=KIND'")
+    kind = lines[0][len(MAGIC):].strip()
+    if kind not in DEVICE_KINDS:
+        raise SourceError(f"{path}: unknown device {kind!r}: one of {', '.join(DEVICE_KINDS)}")
+    if kind not in hid_reports.LAYOUTS:
+        raise SourceError(f"{path}: reading {kind} reports is not built yet (issue 12): "
+                          f"the PlayStation controllers are ({', '.join(hid_reports.LAYOUTS)})")
+    features: dict[int, bytes] = {}
+    host, readings, crc_failures, other = [], [], 0, 0
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        try:
+            if line.startswith("# feature="):
+                data = bytes.fromhex(line[len("# feature="):].strip())
+                features[data[0]] = data
+                continue
+            if line.startswith("#"):
+                continue
+            t_text, hex_text = line.split(",", 1)
+            t, report = float(t_text), bytes.fromhex(hex_text.strip())
+        except (ValueError, IndexError):
+            raise SourceError(f"{path}:{number}: not 'HOST_T_S,HEX': {line[:60]!r}") from None
+        try:
+            reading = hid_reports.parse(kind, report)
+        except ValueError as exc:
+            if "CRC" in str(exc):
+                crc_failures += 1
+                continue
+            raise SourceError(f"{path}:{number}: {exc}") from None
+        if reading is None:
+            other += 1
+            continue
+        host.append(t)
+        readings.append(reading)
+    if not readings:
+        raise SourceError(f"{path} holds no {kind} input report with motion data")
+    cal = hid_reports.calibration(kind, features.get(hid_reports.CALIBRATION_FEATURE[kind]))
+    layout = hid_reports.LAYOUTS[kind]
+    host_t = np.array(host)
+    t_s = _unwrap([r.timestamp for r in readings], host_t, 8 * layout.timestamp_bytes,
+                  layout.timestamp_s)
+    gyro = np.array([r.gyro for r in readings], dtype=float)
+    acc = np.array([r.accel for r in readings], dtype=float)
+    return HidCapture(kind, t_s, host_t, np.hstack([acc, gyro]).astype(int),
+                      (acc - cal.acc_bias) * cal.acc_scale, (gyro - cal.gyro_bias) * cal.gyro_scale,
+                      np.array([r.battery_level for r in readings]), cal, crc_failures, other)
+
+
+def csv_lines(cap: HidCapture, sensor: int = 1):
+    """``t_s, sensor``, the raw counts, then the calibrated columns (hmi export)."""
+    yield ("t_s,sensor,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z,acc_x_mps2,acc_y_mps2,acc_z_mps2,"
+           "gyro_x_dps,gyro_y_dps,gyro_z_dps\n")
+    for i in range(len(cap.t_s)):
+        yield (f"{cap.t_s[i]:.6f},{sensor}," + ",".join(str(int(v)) for v in cap.counts[i]) + ","
+               + ",".join(f"{v:.5f}" for v in cap.acc_mps2[i]) + ","
+               + ",".join(f"{v:.4f}" for v in cap.gyro_dps[i]) + "\n")
