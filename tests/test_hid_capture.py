@@ -138,3 +138,25 @@ def test_bad_captures_are_refused_in_one_line(tmp_path, capsys, text, message):
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o.csv").exists()
+
+
+@pytest.mark.parametrize("kind", ["dualshock4-usb", "dualshock4-bt", "dualsense-usb", "dualsense-bt"])
+def test_a_simulated_controller_decodes_to_its_truth(tmp_path, capsys, kind):
+    cap_path, out = tmp_path / "c.txt", tmp_path / "c.csv"
+    assert main(["simulate", "--device", kind, "--seconds", "8", "--seed", "3", "--corrupt", "0.03",
+                 "--out", str(cap_path)]) == 0
+    assert "(simulated)" in capsys.readouterr().out
+    assert main(["export", str(cap_path), "--csv", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "(250 Hz)" in text and "factory gyroscope and factory accelerometer" in text
+    assert ("failed their CRC" in text) == kind.endswith("-bt")
+    got = np.genfromtxt(out, delimiter=",", names=True)
+    truth = np.genfromtxt(str(cap_path) + ".truth.csv", delimiter=",", names=True)
+    rows = np.rint(got["t_s"] * 250).astype(int)  # the device clock puts each report in place
+    for axis in "xyz":
+        gyro_error = got[f"gyro_{axis}_dps"] - truth[f"gyro_{axis}_dps"][rows]
+        acc_error = got[f"acc_{axis}_mps2"] - truth[f"acc_{axis}_mps2"][rows]
+        assert np.sqrt(np.mean(gyro_error**2)) < 0.15  # noise 1.5 counts of 0.06 deg/s + rounding
+        assert np.sqrt(np.mean(acc_error**2)) < 0.012
+    assert main(["simulate", "--device", kind, "--seconds", "1"]) == 2
+    assert "give --out" in capsys.readouterr().err

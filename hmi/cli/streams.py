@@ -32,6 +32,10 @@ def add_parsers(sub) -> None:
     p.add_argument("--force", action="store_true", help="with --out: replace existing files")
     p.add_argument("--link", metavar="PATH", default=None,
                    help="also make PATH a symlink to the port (stays the same across restarts)")
+    p.add_argument("--device", choices=("dualshock4-usb", "dualshock4-bt", "dualsense-usb",
+                                        "dualsense-bt"), default=None,
+                   help="with --out: a simulated game controller instead, as a text HID capture "
+                   "(--corrupt: the share of Bluetooth reports damaged after their CRC)")
 
     p = sub.add_parser("record", help="record everything a base station sends to a log",
                        description="Reads the base station and writes every sample, gap and "
@@ -88,10 +92,12 @@ def monitor(args, console) -> None:
                 record_path=args.record, console=console)
 
 
-def simulate(args, console) -> None:
+def simulate(args, console):
     from hmi.app.simulated import run_simulate_capture, run_simulate_port
     from hmi.simulator.system import SimulationSettings
 
+    if args.device:
+        return simulate_controller(args)
     settings = SimulationSettings(n_wisps=args.wisps, seed=args.seed,
                                   packet_loss=args.loss, byte_error_rate=args.corrupt)
     if args.out:
@@ -102,6 +108,28 @@ def simulate(args, console) -> None:
     else:
         run_simulate_port(settings=settings, seconds=args.seconds, link=args.link,
                           console=console)
+
+
+def simulate_controller(args) -> list[str]:
+    """``hmi simulate --device KIND --out CAPTURE``: a simulated controller's text HID capture
+    and its truth (CAPTURE.truth.csv)."""
+    from hmi.errors import HmiError
+    from hmi.files import atomic_write
+    from hmi.simulator.controller import simulated_capture
+
+    if not args.out:
+        raise HmiError("--device writes a capture: give --out CAPTURE.txt")
+    truth_path = args.out + ".truth.csv"
+    for path in (args.out, truth_path):
+        check_output(path, force=args.force)
+    lines, (t, gyro, acc) = simulated_capture(args.device, args.seconds or 60.0, args.seed,
+                                              corrupt=args.corrupt)
+    atomic_write(args.out, (line + "\n" for line in lines))
+    atomic_write(truth_path, ["t_s,gyro_x_dps,gyro_y_dps,gyro_z_dps,acc_x_mps2,acc_y_mps2,acc_z_mps2\n",
+                              *(f"{t[i]:.6f}," + ",".join(f"{v:.5f}" for v in (*gyro[i], *acc[i]))
+                                + "\n" for i in range(len(t)))])
+    return [f"wrote {len(lines) - 2} {args.device} reports (simulated) to {args.out}, the truth "
+            f"to {truth_path}; hmi export {args.out} --csv OUT.csv decodes them"]
 
 
 def record(args, console) -> None:
@@ -130,6 +158,8 @@ def export(args, console):
 
 def export_hid_capture(args) -> list[str]:
     """A text HID capture (a controller's reports) as CSV on the device's clock."""
+    import numpy as np
+
     from hmi.errors import HmiError
     from hmi.files import atomic_write
     from hmi.io.hid_capture import csv_lines, read_capture
@@ -139,8 +169,9 @@ def export_hid_capture(args) -> list[str]:
                        "device: leave out --cal and --sensor")
     cap = read_capture(args.file)
     atomic_write(args.csv, csv_lines(cap))
+    rate = 1.0 / float(np.median(np.diff(cap.t_s))) if len(cap.t_s) > 1 else float("nan")
     notes = [f"{cap.kind}: {len(cap.t_s)} reports over {cap.t_s[-1]:.2f} s on the device's "
-             f"clock ({len(cap.t_s) / max(cap.t_s[-1], 1e-9):.0f} Hz); {cap.calibration.source}"]
+             f"clock ({rate:.0f} Hz); {cap.calibration.source}"]
     if cap.crc_failures:
         notes.append(f"{cap.crc_failures} Bluetooth reports failed their CRC and were dropped")
     if cap.other_reports:
