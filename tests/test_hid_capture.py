@@ -125,7 +125,8 @@ def test_dualsense_bluetooth_32_bit_clock(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("# device=joycon-r\n1.0,30\n", "not built yet"),
+    ("# device=joycon-r\n1.0,30\n", "49 bytes or more"),
+    ("# device=joycon-r\n# spi=60xx:00\n", "not 'HOST_T_S,HEX'"),
     ("# device=toaster\n", "unknown device"),
     ("# device=dualshock4-usb\n1.0,zz\n", "not 'HOST_T_S,HEX'"),
     ("# device=dualshock4-usb\n1.0,0102\n", "is 64 bytes"),
@@ -160,3 +161,35 @@ def test_a_simulated_controller_decodes_to_its_truth(tmp_path, capsys, kind):
         assert np.sqrt(np.mean(acc_error**2)) < 0.012
     assert main(["simulate", "--device", kind, "--seconds", "1"]) == 2
     assert "give --out" in capsys.readouterr().err
+
+
+def switch_report(timer, frames, battery_nibble=0x8):
+    r = bytearray(49)
+    r[0], r[1], r[2] = 0x30, timer & 0xFF, battery_nibble << 4
+    for at, (acc, gyro) in zip((13, 25, 37), frames):  # accelerometer x, y, z, then gyroscope
+        struct.pack_into("<3h3h", r, at, *acc, *gyro)
+    return bytes(r)
+
+
+def test_switch_reports_give_three_frames_with_the_spi_calibration(tmp_path):
+    factory = struct.pack("<12h", 50, -30, 20, 16384, 16384, 16384, 10, -8, 5, 13371, 13371, 13371)
+    frames = [((100 * k, 0, 4096), (10 + k, -8, 5)) for k in range(3)]
+    path = tmp_path / "jc.txt"
+    lines = ["# device=joycon-r", f"# spi=6020:{factory.hex()}"]
+    lines += [f"{5.0 + i * 0.015:.6f},{switch_report(i * 3, frames).hex()}" for i in range(20)]
+    lines.append(f"5.4,{bytes([0x3F]).hex()}")  # a simple report before the IMU is on
+    path.write_text("\n".join(lines) + "\n")
+    cap = read_capture(str(path))
+    assert len(cap.t_s) == 60 and cap.other_reports == 1
+    np.testing.assert_allclose(np.diff(cap.t_s), 0.005, atol=1e-6)  # 5 ms apart, 15 ms a report
+    assert cap.acc_mps2[0, 2] == pytest.approx(4096 * 4 / (16384 - 20) * G)
+    assert cap.acc_mps2[1, 0] == pytest.approx(100 * 4 / (16384 - 50) * G)
+    assert cap.gyro_dps[0, 0] == pytest.approx(0.0) and cap.gyro_dps[2, 0] == pytest.approx(2 * 936 / (13371 - 10))
+    assert "factory calibration" in cap.calibration.source and (cap.battery_level == 10).all()
+    user = b"\xb2\xa1" + struct.pack("<12h", 0, 0, 0, 16384, 16384, 16384, 0, 0, 0, 13371, 13371, 13371)
+    path.write_text("\n".join(lines[:2] + [f"# spi=8026:{user.hex()}"] + lines[2:]) + "\n")
+    cap = read_capture(str(path))
+    assert "user calibration" in cap.calibration.source  # the user's replaces the factory's
+    assert cap.gyro_dps[0, 0] == pytest.approx(10 * 936 / 13371)
+    path.write_text("\n".join(lines[:1] + lines[2:]) + "\n")
+    assert "nominal" in read_capture(str(path)).calibration.source

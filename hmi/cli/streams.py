@@ -59,8 +59,8 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("export", help="a log or byte capture as CSV for spreadsheets",
                        description="Writes one row per sample: t_s (seconds, sensor clock), "
                        "sensor, then the raw counts acc_x..mag_z. A text HID capture of a "
-                       "PlayStation controller (first line '# device=KIND', docs/sensors.md) "
-                       "gives its raw counts and its factory-calibrated columns.")
+                       "game controller (first line '# device=KIND', docs/sensors.md) gives its "
+                       "raw counts and its factory-calibrated columns.")
     p.add_argument("file", metavar="IN", help="a log, a byte capture or a text HID capture")
     p.add_argument("--csv", required=True, metavar="OUT", help="CSV file to write")
     p.add_argument("--cal", action="append", default=[], metavar="CAL.json",

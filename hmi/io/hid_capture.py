@@ -1,8 +1,9 @@
 """Text HID captures made with other tools (docs/sensors.md): a first line ``# device=KIND``,
 optional ``# feature=HEX`` lines (feature-report replies, report id first) and ``# spi=ADDR:HEX``
 lines (Switch SPI reads), then one line per input report ``HOST_T_S,HEX`` — the bytes as
-hidapi's ``read()`` returns them. Decoded on the device's own clock; Bluetooth reports that
-fail their CRC are counted and dropped, never passed on."""
+hidapi's ``read()`` returns them. Decoded on the device's own clock (the PlayStation
+controllers; the Switch controllers' on the host's, their three frames 5 ms apart);
+Bluetooth reports that fail their CRC are counted and dropped, never passed on."""
 
 from __future__ import annotations
 
@@ -70,10 +71,9 @@ def read_capture(path: str) -> HidCapture:
     kind = lines[0][len(MAGIC):].strip()
     if kind not in DEVICE_KINDS:
         raise SourceError(f"{path}: unknown device {kind!r}: one of {', '.join(DEVICE_KINDS)}")
-    if kind not in hid_reports.LAYOUTS:
-        raise SourceError(f"{path}: reading {kind} reports is not built yet (issue 12): "
-                          f"the PlayStation controllers are ({', '.join(hid_reports.LAYOUTS)})")
+    switch = kind in hid_reports.SWITCH_KINDS
     features: dict[int, bytes] = {}
+    spi: dict[int, bytes] = {}
     host, readings, crc_failures, other = [], [], 0, 0
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -83,31 +83,46 @@ def read_capture(path: str) -> HidCapture:
                 data = bytes.fromhex(line[len("# feature="):].strip())
                 features[data[0]] = data
                 continue
+            if line.startswith("# spi="):
+                address, data = line[len("# spi="):].strip().split(":", 1)
+                spi[int(address, 16)] = bytes.fromhex(data)
+                continue
             if line.startswith("#"):
                 continue
             t_text, hex_text = line.split(",", 1)
             t, report = float(t_text), bytes.fromhex(hex_text.strip())
         except (ValueError, IndexError):
-            raise SourceError(f"{path}:{number}: not 'HOST_T_S,HEX': {line[:60]!r}") from None
+            raise SourceError(f"{path}:{number}: not 'HOST_T_S,HEX' (or a # feature= / # spi= "
+                              f"line): {line[:60]!r}") from None
         try:
-            reading = hid_reports.parse(kind, report)
+            if switch:
+                frames = hid_reports.parse_switch(report)
+            else:
+                one = hid_reports.parse(kind, report)
+                frames = None if one is None else [one]
         except ValueError as exc:
             if "CRC" in str(exc):
                 crc_failures += 1
                 continue
             raise SourceError(f"{path}:{number}: {exc}") from None
-        if reading is None:
+        if frames is None:
             other += 1
             continue
-        host.append(t)
-        readings.append(reading)
+        # a Switch report's three frames are 5 ms apart, the last one the newest
+        step = hid_reports.SWITCH_FRAME_S
+        host += [t - (len(frames) - 1 - k) * step for k in range(len(frames))]
+        readings += frames
     if not readings:
         raise SourceError(f"{path} holds no {kind} input report with motion data")
-    cal = hid_reports.calibration(kind, features.get(hid_reports.CALIBRATION_FEATURE[kind]))
-    layout = hid_reports.LAYOUTS[kind]
     host_t = np.array(host)
-    t_s = _unwrap([r.timestamp for r in readings], host_t, 8 * layout.timestamp_bytes,
-                  layout.timestamp_s)
+    if switch:
+        cal = hid_reports.switch_calibration(spi)
+        t_s = host_t - host_t[0]  # no device clock to trust: the host's
+    else:
+        cal = hid_reports.calibration(kind, features.get(hid_reports.CALIBRATION_FEATURE[kind]))
+        layout = hid_reports.LAYOUTS[kind]
+        t_s = _unwrap([r.timestamp for r in readings], host_t, 8 * layout.timestamp_bytes,
+                      layout.timestamp_s)
     gyro = np.array([r.gyro for r in readings], dtype=float)
     acc = np.array([r.accel for r in readings], dtype=float)
     return HidCapture(kind, t_s, host_t, np.hstack([acc, gyro]).astype(int),

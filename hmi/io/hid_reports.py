@@ -8,6 +8,15 @@
   accelerometer x/y/z as signed 16-bit, battery level 0-10 in the low nibble of the status.
 - DualSense, USB report 0x01 (64 bytes) and Bluetooth 0x31 (78 bytes, one byte later, the
   same CRC): gyroscope and accelerometer as above, a 32-bit timestamp in 1/3 us steps.
+- Nintendo Joy-Con L/R and Pro Controller, report 0x30 (dekuNukem's
+  Nintendo_Switch_Reverse_Engineering, ``imu_sensor_notes.md`` and ``spi_flash_notes.md``):
+  three IMU frames 5 ms apart at bytes 13, 25 and 37 (accelerometer x/y/z then gyroscope,
+  signed 16-bit), the battery in the high nibble of byte 2; calibration from the SPI flash:
+  the user's at 0x8026 when its magic 0xB2 0xA1 is there (data at 0x8028), else the factory's at
+  0x6020 — accelerometer origin and coefficient, gyroscope offset and coefficient per axis:
+  g = raw x 4 / (16384 - origin); deg/s = (raw - offset) x 936 / (13371 - offset); without
+  it the nominal 0.000244 g and 0.070 deg/s per count. The 8-bit timer of byte 1 is not a
+  clock to trust, so these reports take the host's time.
 - Factory calibration: DualShock 4 feature 0x02 over USB, 0x05 over Bluetooth (the gyroscope's
   plus/minus pairs in another order), DualSense feature 0x05. deg/s = (raw - bias) x
   (speed_plus + speed_minus) / (plus - minus); g = (raw - bias) x 2 / (plus - minus) with
@@ -50,6 +59,9 @@ LAYOUTS = {
     "dualsense-usb": Layout(0x01, 64, 16, 28, 4, 1 / 3 * 1e-6, 53, False),
     "dualsense-bt": Layout(0x31, 78, 17, 29, 4, 1 / 3 * 1e-6, 54, True),
 }
+SWITCH_KINDS = ("joycon-l", "joycon-r", "procontroller-usb", "procontroller-bt")
+SWITCH_REPORT, SWITCH_FRAMES_AT, SWITCH_FRAME_S = 0x30, (13, 25, 37), 0.005
+SPI_FACTORY_IMU, SPI_USER_IMU, SPI_USER_MAGIC = 0x6020, 0x8026, b"\xb2\xa1"
 CALIBRATION_FEATURE = {"dualshock4-usb": 0x02, "dualshock4-bt": 0x05, "dualsense-usb": 0x05,
                        "dualsense-bt": 0x05}
 
@@ -138,3 +150,40 @@ def calibration(kind: str, feature: bytes | None) -> Calibration:
         acc_from = "factory accelerometer"
     return Calibration(gyro_bias, gyro_scale, acc_bias, acc_scale,
                        f"{gyro_from} and {acc_from} calibration (feature 0x{want:02x})")
+
+
+def parse_switch(report: bytes) -> list[Reading] | None:
+    """A Switch controller's report 0x30: its three IMU frames, oldest first; None for another
+    report id (0x3F before the IMU is switched on, subcommand replies 0x21)."""
+    if not report or report[0] != SWITCH_REPORT:
+        return None
+    if len(report) < 49:
+        raise ValueError(f"a Switch report 0x30 has 49 bytes or more, not {len(report)}")
+    battery = (report[2] >> 4) >> 1  # 0 empty .. 4 full (the low bit of the nibble: charging)
+    frames = []
+    for at in SWITCH_FRAMES_AT:
+        v = struct.unpack_from("<6h", report, at)
+        frames.append(Reading(0, v[3:], v[:3], int(round(battery * 2.5))))
+    return frames
+
+
+def switch_calibration(spi: dict[int, bytes]) -> Calibration:
+    """From the SPI reads in a capture: the user's calibration when stored, else the
+    factory's, else the nominal scale."""
+    user = spi.get(SPI_USER_IMU, b"")
+    if len(user) >= 26 and user[:2] == SPI_USER_MAGIC:
+        data, which = user[2:26], "user"
+    elif len(spi.get(SPI_FACTORY_IMU, b"")) >= 24:
+        data, which = spi[SPI_FACTORY_IMU][:24], "factory"
+    else:
+        return Calibration(np.zeros(3), np.full(3, 4588.0 / 65535), np.zeros(3),
+                           np.full(3, 16.0 / 65535 * GRAVITY_MPS2),
+                           "nominal scale (no SPI calibration read in the capture)")
+    v = np.array(struct.unpack("<12h", data), dtype=float)
+    acc_origin, _, gyro_offset, _ = v[0:3], v[3:6], v[6:9], v[9:12]
+    if (16384 - acc_origin == 0).any() or (13371 - gyro_offset == 0).any():
+        raise SourceError(f"the {which} IMU calibration in the SPI read is invalid: read it again")
+    acc_scale = 4.0 / (16384 - acc_origin) * GRAVITY_MPS2
+    gyro_scale = 936.0 / (13371 - gyro_offset)
+    return Calibration(gyro_offset, gyro_scale, np.zeros(3), acc_scale,
+                       f"{which} calibration (SPI 0x{SPI_USER_IMU + 2 if which == 'user' else SPI_FACTORY_IMU:04x})")
