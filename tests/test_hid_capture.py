@@ -141,7 +141,8 @@ def test_bad_captures_are_refused_in_one_line(tmp_path, capsys, text, message):
     assert not (tmp_path / "o.csv").exists()
 
 
-@pytest.mark.parametrize("kind", ["dualshock4-usb", "dualshock4-bt", "dualsense-usb", "dualsense-bt"])
+@pytest.mark.parametrize("kind", ["dualshock4-usb", "dualshock4-bt", "dualsense-usb", "dualsense-bt",
+                                  "joycon-r", "procontroller-bt"])
 def test_a_simulated_controller_decodes_to_its_truth(tmp_path, capsys, kind):
     cap_path, out = tmp_path / "c.txt", tmp_path / "c.csv"
     assert main(["simulate", "--device", kind, "--seconds", "8", "--seed", "3", "--corrupt", "0.03",
@@ -149,16 +150,20 @@ def test_a_simulated_controller_decodes_to_its_truth(tmp_path, capsys, kind):
     assert "(simulated)" in capsys.readouterr().out
     assert main(["export", str(cap_path), "--csv", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "(250 Hz)" in text and "factory gyroscope and factory accelerometer" in text
-    assert ("failed their CRC" in text) == kind.endswith("-bt")
+    switch = kind in ("joycon-r", "procontroller-bt")
+    rate = 200 if switch else 250
+    assert f"({rate} Hz)" in text
+    assert ("factory calibration (SPI 0x6020)" if switch else "factory gyroscope and factory") in text
+    assert ("failed their CRC" in text) == (kind.endswith("-bt") and not switch)
     got = np.genfromtxt(out, delimiter=",", names=True)
     truth = np.genfromtxt(str(cap_path) + ".truth.csv", delimiter=",", names=True)
-    rows = np.rint(got["t_s"] * 250).astype(int)  # the device clock puts each report in place
+    rows = np.rint(got["t_s"] * rate).astype(int)  # each report's time puts it in place
     for axis in "xyz":
         gyro_error = got[f"gyro_{axis}_dps"] - truth[f"gyro_{axis}_dps"][rows]
         acc_error = got[f"acc_{axis}_mps2"] - truth[f"acc_{axis}_mps2"][rows]
         assert np.sqrt(np.mean(gyro_error**2)) < 0.15  # noise 1.5 counts of 0.06 deg/s + rounding
-        assert np.sqrt(np.mean(acc_error**2)) < 0.012
+        # the simulated noise: 6 counts of 0.0012 m/s^2 (PlayStation), 8 of 0.0024 (Switch)
+        assert np.sqrt(np.mean(acc_error**2)) < (0.03 if switch else 0.012)
     assert main(["simulate", "--device", kind, "--seconds", "1"]) == 2
     assert "give --out" in capsys.readouterr().err
 

@@ -33,7 +33,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--link", metavar="PATH", default=None,
                    help="also make PATH a symlink to the port (stays the same across restarts)")
     p.add_argument("--device", choices=("dualshock4-usb", "dualshock4-bt", "dualsense-usb",
-                                        "dualsense-bt"), default=None,
+                                        "dualsense-bt", "joycon-l", "joycon-r",
+                                        "procontroller-usb", "procontroller-bt"), default=None,
                    help="with --out: a simulated game controller instead, as a text HID capture "
                    "(--corrupt: the share of Bluetooth reports damaged after their CRC)")
 

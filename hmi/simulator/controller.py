@@ -23,7 +23,10 @@ _LAYOUT = {
     "dualsense-usb": (0x01, 64, 28, 4, 3e6, 16, 53),
     "dualsense-bt": (0x31, 78, 29, 4, 3e6, 17, 54),
 }
-KINDS = tuple(_LAYOUT)
+SWITCH = ("joycon-l", "joycon-r", "procontroller-usb", "procontroller-bt")
+SWITCH_REPORT_S = 0.015
+"""A Switch controller sends report 0x30 every 15 ms with three IMU frames 5 ms apart."""
+KINDS = tuple(_LAYOUT) + SWITCH
 
 
 def _factory(rng: np.random.Generator):
@@ -50,9 +53,37 @@ def _feature(kind: str, cal) -> bytes:
     return body + bytes((41 if report_id == 0x05 else 37) - len(body))
 
 
+def _switch_capture(kind: str, seconds: float, seed: int):
+    """A Switch controller: report 0x30 every 15 ms, three frames each; the factory IMU
+    calibration as the SPI read at 0x6020 (accelerometer origin and coefficient, gyroscope
+    offset and coefficient per axis, after dekuNukem's notes)."""
+    rng = np.random.default_rng([seed, 0x5C])
+    acc_origin = rng.integers(-80, 80, 3)
+    gyro_offset = rng.integers(-20, 20, 3)
+    spi = struct.pack("<12h", *acc_origin, 16384, 16384, 16384, *gyro_offset, 13371, 13371, 13371)
+    acc_scale = 4.0 / (16384 - acc_origin) * _G  # m/s^2 per count
+    gyro_scale = 936.0 / (13371 - gyro_offset)  # deg/s per count
+    t = np.arange(int(seconds / 0.005)) * 0.005
+    truth = activity_session(rng, seconds + 1.0).truth(t)
+    gyro = np.rint(truth.gyro_dps / gyro_scale + gyro_offset + rng.normal(0, 1.5, (len(t), 3)))
+    acc = np.rint(truth.acc_mps2 / acc_scale + rng.normal(0, 8, (len(t), 3)))
+    gyro, acc = np.clip(gyro, -32768, 32767).astype(int), np.clip(acc, -32768, 32767).astype(int)
+    lines = [f"# device={kind}", f"# spi=6020:{spi.hex()}"]
+    n = len(t) // 3 * 3
+    for k in range(0, n, 3):
+        r = bytearray(49)
+        r[0], r[1], r[2] = 0x30, (k // 3 * 3) & 0xFF, 0x80
+        for j, at in enumerate((13, 25, 37)):
+            struct.pack_into("<6h", r, at, *acc[k + j], *gyro[k + j])
+        lines.append(f"{1000.0 + t[k + 2]:.6f},{bytes(r).hex()}")  # it leaves with its newest frame
+    return lines, (t[:n], truth.gyro_dps[:n], truth.acc_mps2[:n])
+
+
 def simulated_capture(kind: str, seconds: float, seed: int, corrupt: float = 0.0):
     """(text lines of the capture, truth (t_s, gyro_dps, acc_mps2)); ``corrupt``: the fraction
-    of Bluetooth reports with a byte flipped after their CRC was made."""
+    of Bluetooth reports with a byte flipped after their CRC was made (PlayStation)."""
+    if kind in SWITCH:
+        return _switch_capture(kind, seconds, seed)
     if kind not in _LAYOUT:
         raise ValueError(f"the simulator speaks {', '.join(KINDS)}")
     rid, size, ts_at, ts_bytes, steps, gyro_at, status_at = _LAYOUT[kind]
