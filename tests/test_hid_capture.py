@@ -198,3 +198,22 @@ def test_switch_reports_give_three_frames_with_the_spi_calibration(tmp_path):
     assert cap.gyro_dps[0, 0] == pytest.approx(10 * 936 / 13371)
     path.write_text("\n".join(lines[:1] + lines[2:]) + "\n")
     assert "nominal" in read_capture(str(path)).calibration.source
+
+
+def test_fuse_reads_a_controller_capture(tmp_path, capsys):
+    from scipy.spatial.transform import Rotation
+
+    cap_path, out = tmp_path / "ds.txt", tmp_path / "fused.csv"
+    assert main(["simulate", "--device", "dualsense-usb", "--seconds", "20", "--out", str(cap_path)]) == 0
+    assert main(["fuse", str(cap_path), "--out", str(out), "--live"]) == 0
+    assert "no magnetometer columns" in capsys.readouterr().out
+    fused = np.genfromtxt(out, delimiter=",", names=True)
+    truth = np.genfromtxt(str(cap_path) + ".truth.csv", delimiter=",", names=True)
+    assert len(fused) == len(truth)  # one row per report
+    q = Rotation.from_quat(np.column_stack([fused["q_x"], fused["q_y"], fused["q_z"], fused["q_w"]]))
+    acc = np.column_stack([truth[f"acc_{c}_mps2"] for c in "xyz"])
+    up = q.apply(acc)  # the specific force in the earth frame: gravity's reaction, up
+    assert np.median(up[:, 2]) == pytest.approx(9.81, abs=0.1)
+    assert np.median(np.linalg.norm(up[:, :2], axis=1)) < 0.3  # the inclination is right
+    assert main(["fuse", str(cap_path), "--out", str(tmp_path / "x.csv"), "--sensor", "2"]) == 2
+    assert "controller capture" in capsys.readouterr().err

@@ -15,7 +15,8 @@ def add_parsers(sub) -> None:
         "raw counts with --cal), at any sample rate; writes one row per stride (ic_s, tc_s, "
         "stride_time_s, stance_time_s, swing_time_s) and prints cadence. --simulate walks a "
         "simulated user with a WISP on the site instead (docs/gait.md).")
-    p.add_argument("input", metavar="REC.csv", nargs="?", help="the recording (not with --simulate)")
+    p.add_argument("input", metavar="REC.csv", nargs="?",
+                   help="the recording, or a controller's text HID capture (not with --simulate)")
     p.add_argument("--out", required=True, metavar="STRIDES.csv")
     p.add_argument("--site", choices=("foot", "shank"), default="foot")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="calibrate raw counts first")

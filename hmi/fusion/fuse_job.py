@@ -69,7 +69,16 @@ def chain_settings(t_s, acc, gyro, cal_path: str | None, *, rate_hz: float, use_
 def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
     """A recording's calibrated columns (or raw counts calibrated with ``cal_path``, the
     gyroscope's bias then tracked already, with the file's tracker settings) for one sensor,
-    and whether the bias was tracked."""
+    and whether the bias was tracked. A game controller's text HID capture gives its
+    factory-calibrated values (docs/sensors.md)."""
+    from hmi.io.hid_capture import is_capture, read_capture
+
+    if is_capture(path):
+        if cal_path or sensor is not None:
+            raise HmiError(f"{path} is a controller capture: it carries its own calibration and "
+                           "one device; leave out --cal and --sensor")
+        cap = read_capture(path)
+        return cap.t_s, cap.acc_mps2, cap.gyro_dps, None, False
     header, rows = read_table(path)
     acc, gyro, mag = (CALIBRATED_COLUMNS[s] for s in ("accelerometer", "gyroscope", "magnetometer"))
     if header[0] != "t_s":
