@@ -7,8 +7,9 @@ motion-capture initial and terminal contacts), at its own rate and averaged to 4
 (5 samples, as a 40 Hz sensor sees it). Each reference initial contact is matched one to one
 with a detected one within 100 ms; stride time is scored over successive reference strides.
 Targets (issue 14): >= 95 % found, initial contact <= 30 ms, terminal contact <= 50 ms,
-stride time <= 20 ms (mean absolute errors). The detector's settings are the literature's
-(docs/gait.md), not fitted to this walk.
+stride time <= 20 ms (mean absolute errors). The detector's thresholds are the literature's;
+which foot event marks the initial contact was chosen looking at this walk (docs/gait.md), so
+these are development figures.
 
 Simulated: a WISP (documented noise, 40 Hz, calibrated on the simulated rigs, strapped on at
 a random angle) on the foot and on the shank of a simulated walker, several seeds.

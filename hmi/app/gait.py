@@ -24,7 +24,7 @@ AXES = {"x": (1, 0, 0), "-x": (-1, 0, 0), "y": (0, 1, 0), "-y": (0, -1, 0), "z":
 
 
 def analyse(t_s: np.ndarray, gyro_dps: np.ndarray, site: str, right_axis: str | None
-            ) -> tuple[GaitEvents, np.ndarray, str]:
+            ) -> tuple[GaitEvents, tuple[np.ndarray, np.ndarray], str]:
     """Events from a recording's gyroscope: the sagittal rate about the given axis (the
     sensor axis pointing to the walker's right), or about the walk's own principal axis."""
     ok = np.isfinite(gyro_dps).all(axis=1) & np.isfinite(t_s)
@@ -42,8 +42,7 @@ def analyse(t_s: np.ndarray, gyro_dps: np.ndarray, site: str, right_axis: str | 
         if share < 0.5:
             said += ": the walk has no clear main rotation axis; check the sensor's site"
     s = gyro_dps @ axis
-    events = detect(t_s, s, "shank" if "shank" in site else "foot", GaitSettings())
-    return events, np.column_stack([t_s, s]), said
+    return detect(t_s, s, site, GaitSettings()), (t_s, s), said
 
 
 def run_gait(*, t_s, gyro_dps, site: str, out: str, plot_path: str | None, user: str | None,
@@ -51,7 +50,7 @@ def run_gait(*, t_s, gyro_dps, site: str, out: str, plot_path: str | None, user:
              ) -> tuple[list[str], GaitEvents]:
     """``hmi gait`` on one recording's samples: the strides written to ``out``, a plot, the
     session stored with the user's data; returns the lines to print and the events."""
-    events, ts, said = analyse(t_s, gyro_dps, site, right_axis)
+    events, (t_used, s_dps), said = analyse(t_s, gyro_dps, site, right_axis)
     summary = GaitSummary.of(events, site)
     lines = [said] + ([rate_note] if rate_note else [])
     if not events.strides:
@@ -61,7 +60,7 @@ def run_gait(*, t_s, gyro_dps, site: str, out: str, plot_path: str | None, user:
     write_strides(out, events)
     lines.append(f"wrote {len(events.strides)} strides ({', '.join(STRIDE_COLUMNS)}) to {out}")
     if plot_path:
-        lines.append(f"plot: {plot(plot_path, ts[:, 0], ts[:, 1], events, f'{site}: {source}')}")
+        lines.append(f"plot: {plot(plot_path, t_used, s_dps, events, f'{site}: {source}')}")
     if user:
         folder = user_paths(user).ensure("gait")
         lines.append(f"stored as {save_session(folder, summary, events, source)}")

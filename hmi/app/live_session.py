@@ -168,8 +168,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
             # a model the check could not read (no file yet) is refused here, saying so
             recognizer = StreamRecognizer(GestureModel(str(check.model_path)), RECOGNISER_CHANNELS,
                                           f"sensor {model_sensor}", keep_history=False)
-        stages = (StreamCalibrator(cals, per_sensor={sid: c.tracker for sid, c in chains.items()}),
-                  fusion, angles, recognizer)
+        stages = (StreamCalibrator(cals), fusion, angles, recognizer)
     calibrator, fusion, angles, recognizer = stages
     output = SafeOutput(backend, settings_from(SafetySettings, safety), events)
     gains = (pointer_cfg["gain_px_per_deg"],) * 2

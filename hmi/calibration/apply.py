@@ -110,13 +110,11 @@ class StreamCalibrator:
     of the stream, and is tracked at rest from then on."""
 
     def __init__(self, calibrations: dict[int, WispCalibration],
-                 tracker: BiasTrackerSettings | None = None,
-                 per_sensor: dict[int, BiasTrackerSettings] | None = None):
-        """The tracker's settings: ``per_sensor``'s, else ``tracker``, else those the
-        sensor's calibration file holds (docs/fusion.md)."""
+                 tracker: BiasTrackerSettings | None = None):
+        """The tracker's settings: ``tracker`` for every sensor, else those each sensor's
+        calibration file holds (docs/fusion.md)."""
         self._cals = calibrations
         self._tracker_settings = tracker
-        self._per_sensor = per_sensor or {}
         self._trackers: dict[int, RestBiasTracker] = {}
 
     def process(self, block: SampleBlock) -> CalibratedBlock | None:
@@ -131,8 +129,7 @@ class StreamCalibrator:
         if tracker is None:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
                 gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS,
-                self._per_sensor.get(block.sensor_id, self._tracker_settings
-                                     or tracker_settings(cal.fusion)), from_first_rest=True)
+                self._tracker_settings or tracker_settings(cal.fusion), from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
         bias = tracker.update(block.t_s, counts[:, 3:6], acc, rate_hz=block.rate_hz)

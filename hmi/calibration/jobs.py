@@ -111,7 +111,7 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
             noise_lines = ["(the noise measured on a long still recording is kept)"]
         else:
             with_new = cf.WispCalibration(cal.sensor_id, {**cal.sections, "accelerometer": section})
-            noise = pose_noise(with_new, rec, rec_path)
+            noise = pose_noise(with_new, rec, poses.intervals, rec_path)
             if noise is not None:
                 cal.noise, cal.fusion = noise.to_dict(), settings_for(noise)
                 noise_lines = [f"settings from {cal.fusion['source']}"]

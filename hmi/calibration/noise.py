@@ -15,7 +15,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from hmi.calibration.accelerometer import find_poses
 from hmi.calibration.static_detector import StaticDetectorSettings, still_mask
 from hmi.errors import CalibrationError
 from hmi.io import parts
@@ -105,7 +104,8 @@ def check_still(t_s, gyro_dps, acc_mps2, source: str) -> None:
 
 def allan(t_s: np.ndarray, gyro_dps: np.ndarray, acc_mps2: np.ndarray, *, source: str
           ) -> NoiseFigures:
-    """White noise, angle random walk and bias instability of a long still recording."""
+    """White noise, angle random walk, bias instability and rate random walk of a long still
+    recording."""
     import allantools
 
     t_s = np.asarray(t_s, dtype=float)
@@ -142,19 +142,16 @@ def gyro_dps_of(cal, counts: np.ndarray) -> np.ndarray:
     return (counts - counts.mean(axis=0)) / parts.GYRO_COUNTS_PER_DPS  # nominal sensitivity
 
 
-def pose_noise(cal, rec, source: str) -> NoiseFigures | None:
-    """The white noise within the still poses of an accelerometer recording (each pose about
-    its own mean: the bias may step between them); None without a gyroscope or poses."""
+def pose_noise(cal, rec, intervals: list[tuple[int, int]], source: str) -> NoiseFigures | None:
+    """The white noise within the still poses (``intervals``, as ``find_poses`` gives them) of
+    an accelerometer recording; None without a gyroscope. Successive differences inside each
+    pose only, so a bias that steps between poses does not count."""
     if not (rec.has("gyro") and cal.get("accelerometer")):
         return None
-    poses = find_poses(rec)
-    acc = cal.get("accelerometer").apply(rec.group("acc"))
-    gyro_counts = rec.group("gyro").astype(float)
     rows = np.zeros(len(rec.t_s), dtype=bool)
-    gyro = np.zeros((len(rec.t_s), 3))
-    for a, b in poses.intervals:
+    for a, b in intervals:
         rows[a:b] = True
-        gyro[a:b] = gyro_dps_of(cal, gyro_counts[a:b])
-    noise, _ = white_noise(rec.t_s, gyro, acc, rows=rows,
-                           source=f"the {len(poses.intervals)} still poses of {source}")
+    noise, _ = white_noise(rec.t_s, gyro_dps_of(cal, rec.group("gyro").astype(float)),
+                           cal.get("accelerometer").apply(rec.group("acc")), rows=rows,
+                           source=f"the {len(intervals)} still poses of {source}")
     return noise

@@ -45,17 +45,17 @@ def _lenient(path, header, rows, names):
     return out
 
 
-def chain_settings(t_s, acc, gyro, cal_path: str | None, *, rate_hz: float, use_mag: bool,
+def chain_settings(t_s, acc, gyro, ok, cal_path: str | None, *, rate_hz: float, use_mag: bool,
                    live: bool) -> tuple[ChainSettings, np.ndarray]:
     """The settings for one recording and the gyroscope bias of its still start (as the
     calibration stage takes it): the calibration file's settings, else those of the still
     start's noise, else the defaults (``source`` says which). Live: the chain of ``hmi run``
     (the bias tracker, the filter without a bias estimate of its own); looking ahead: the
-    offline filter, with its own forward-backward bias estimate."""
+    offline filter, with its own forward-backward bias estimate. ``ok``: the rows with every
+    accelerometer and gyroscope value."""
     fusion = dataclasses.replace(LIVE_FUSION if live else FusionSettings(),
                                  sample_rate_hz=rate_hz, use_magnetometer=use_mag)
     cal = cf.load(cal_path) if cal_path else None
-    ok = np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1)
     noise, rest = white_noise(t_s[ok], gyro[ok], acc[ok], source="the recording's still start")
     bias = gyro[ok][rest].mean(axis=0) if noise is not None else np.zeros(3)
     if cal is not None and cal.fusion:
@@ -123,10 +123,10 @@ def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
                      f"{steps.max() * 1e3:.0f} ms): fused at the median rate {rate:.1f} Hz")
     if use_mag and mag is None:
         notes.append("no magnetometer columns: heading is relative to the start and drifts slowly")
-    chain, bias_dps = chain_settings(t_s, acc, gyro, cal_path, rate_hz=rate, use_mag=use_mag,
+    ok = np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1)
+    chain, bias_dps = chain_settings(t_s, acc, gyro, ok, cal_path, rate_hz=rate, use_mag=use_mag,
                                      live=live)
     if live and not tracked:  # the calibration stage's bias tracker, as hmi run has it
-        ok = np.isfinite(gyro).all(axis=1) & np.isfinite(acc).all(axis=1)
         tracker = RestBiasTracker(bias_dps, 1.0, chain.tracker, from_first_rest=True)
         gyro = gyro.copy()
         gyro[ok] -= tracker.update(t_s[ok], gyro[ok], acc[ok], rate_hz=rate)
@@ -140,8 +140,8 @@ def fuse_csv(path: str, out: str, *, cal_path: str | None, sensor: int | None,
     result = estimator.update(block) if live else estimator.smooth(block)
     if not len(result.t_s):
         raise HmiError(f"{path}: no row has every value: nothing to fuse")
-    values = [acc, gyro] + ([mag] if use_mag and mag is not None else [])
-    rows = np.flatnonzero(np.isfinite(np.concatenate(values, axis=1)).all(axis=1))
+    with_mag = ok & np.isfinite(mag).all(axis=1) if use_mag and mag is not None else ok
+    rows = np.flatnonzero(with_mag)  # the rows the filter estimated
     skipped = len(t_s) - len(rows)
     if skipped:
         notes.append(f"{skipped} rows with a missing or non-finite value have no estimate (flag 1)")

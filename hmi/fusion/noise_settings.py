@@ -31,9 +31,6 @@ from hmi.calibration.noise import NoiseFigures
 from hmi.fusion.orientation import FusionSettings
 
 STILL_SIGMAS = 4.0
-DEVICE_BIAS_WALK_DPS_PER_SQRT_S = {"wisp": 0.02}
-"""The simulated WISP gyroscope's bias walk (docs/simulator.md): the default without a long
-still recording."""
 LIVE_FUSION = FusionSettings(rest_bias_estimation=False, bias_vertical_forgetting=1.0)
 """The filter of the live chain: the calibration stage's tracker is the bias estimate at
 rest; in motion the filter estimates only what the accelerometer shows (the horizontal part)
@@ -86,15 +83,14 @@ def for_sensor(calibration, fusion: FusionSettings = LIVE_FUSION) -> ChainSettin
     return defaults(fusion, "the defaults (no noise measured for this sensor: hmi calibrate noise)")
 
 
-def from_noise(noise: NoiseFigures, fusion: FusionSettings = LIVE_FUSION, *,
-               device: str = "wisp") -> ChainSettings:
-    """The chain's settings for a sensor with this noise."""
+def from_noise(noise: NoiseFigures, fusion: FusionSettings = LIVE_FUSION) -> ChainSettings:
+    """The chain's settings for a sensor with this noise; without a measured bias walk, the
+    tracker's default (the simulated WISP gyroscope's, docs/simulator.md)."""
     base_t = BiasTrackerSettings()
     if noise.gyro_rate_walk_dps_per_sqrt_s is not None:
         walk, walk_from = noise.gyro_rate_walk_dps_per_sqrt_s, "its Allan deviation"
     else:
-        walk = DEVICE_BIAS_WALK_DPS_PER_SQRT_S.get(device, base_t.bias_walk_dps_per_sqrt_s)
-        walk_from = f"the default, a {device.upper()} gyroscope's"
+        walk, walk_from = base_t.bias_walk_dps_per_sqrt_s, "the default, a WISP gyroscope's"
     tracker = dataclasses.replace(
         base_t, noise_dps=noise.gyro_white_dps, bias_walk_dps_per_sqrt_s=walk,
         still_dps=max(base_t.still_dps, STILL_SIGMAS * noise.gyro_white_dps),

@@ -58,9 +58,6 @@ class FusionSettings:
     """Rest: the rate's deviation from its low-pass stays below this (VQF's restThGyr)."""
     rest_acc_mps2: float = 0.5
     """Rest: the accelerometer's deviation from its low-pass stays below this (restThAcc)."""
-    bias_clip_dps: float = 2.0
-    """The largest gyroscope bias the filter may learn; a steady rate above it is never rest
-    (VQF's biasClip): a slow turn faster than this is never taken for bias."""
     bias_vertical_forgetting: float = 0.0001
     """How fast the motion bias estimate forgets its vertical part, which motion cannot
     observe (VQF's biasVerticalForgettingFactor)."""
@@ -73,7 +70,6 @@ class FusionSettings:
                     motionBiasEstEnabled=self.motion_bias_estimation,
                     magDistRejectionEnabled=self.mag_disturbance_rejection,
                     restThGyr=self.rest_gyro_dps, restThAcc=self.rest_acc_mps2,
-                    biasClip=self.bias_clip_dps,
                     biasVerticalForgettingFactor=self.bias_vertical_forgetting)
 
 

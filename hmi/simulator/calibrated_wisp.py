@@ -39,6 +39,7 @@ def calibrate_simulated_wisp(seed: int, sensor: int, pendulum_orientations=(0, 3
     mag = SensorCalibration(el.bias_counts_, rotation @ el.matrix_, "normalised", el.model,
                             el.residual_rms)
     cal = WispCalibration(sensor, {"accelerometer": acc, "gyroscope": gyro, "magnetometer": mag})
-    noise = pose_noise(cal, raw(fixture), "the simulated fixture")  # as hmi calibrate accel does
+    # as hmi calibrate accel does
+    noise = pose_noise(cal, raw(fixture), poses.intervals, "the simulated fixture")
     cal.noise, cal.fusion = noise.to_dict(), chain_dict(noise)
     return cal
