@@ -90,7 +90,7 @@ def test_ds4_usb_capture_exports_on_the_device_clock_across_wraps(tmp_path, caps
     assert cap.t_s[200] == pytest.approx(450 * 0.004, abs=1e-6)
     assert cap.gyro_dps[0, 0] == pytest.approx(0.0) and cap.gyro_dps[5, 0] == pytest.approx(5 * 1080 / 17500)
     assert cap.acc_mps2[0, 1] == pytest.approx(G * 2 * 8192 / 16400)
-    assert (cap.battery_level == 7).all()
+    assert np.isnan(cap.battery_percent).all()  # on the cable: no low-battery warning
     out = tmp_path / "ds4.csv"
     assert main(["export", str(path), "--csv", str(out)]) == 0
     text = capsys.readouterr().out
@@ -190,7 +190,7 @@ def test_switch_reports_give_three_frames_with_the_spi_calibration(tmp_path):
     assert cap.acc_mps2[0, 2] == pytest.approx(4096 * 4 / (16384 - 20) * G)
     assert cap.acc_mps2[1, 0] == pytest.approx(100 * 4 / (16384 - 50) * G)
     assert cap.gyro_dps[0, 0] == pytest.approx(0.0) and cap.gyro_dps[2, 0] == pytest.approx(2 * 936 / (13371 - 10))
-    assert "factory calibration" in cap.calibration.source and (cap.battery_level == 10).all()
+    assert "factory calibration" in cap.calibration.source and (cap.battery_percent == 100).all()
     user = b"\xb2\xa1" + struct.pack("<12h", 0, 0, 0, 16384, 16384, 16384, 0, 0, 0, 13371, 13371, 13371)
     path.write_text("\n".join(lines[:2] + [f"# spi=8026:{user.hex()}"] + lines[2:]) + "\n")
     cap = read_capture(str(path))

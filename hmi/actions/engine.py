@@ -58,6 +58,8 @@ class ActionEngine:
         self.mode = Mode.PAUSED if settings.start_paused else Mode.POINTER
         self.waiting_for_neutral = settings.start_paused
         self._resume_mode = Mode.POINTER
+        self._stay_paused = ""
+        """Why a pause asked for while waiting for the neutral pose outlasts its capture."""
         self._pending: tuple[Binding, float, float] | None = None
         self._last_fired: dict[int, float] = {}
         self._last_action_s = float("-inf")
@@ -104,12 +106,19 @@ class ActionEngine:
         self._report(Event(EventKind.MODE, t_s, mode=mode, why=why))
 
     def pause(self, t_s: float, why: str) -> None:
+        if self.mode is Mode.PAUSED and self.waiting_for_neutral and not self._stay_paused:
+            # paused for the neutral pose already: this pause (a low battery, the user's) must
+            # outlast the capture, and say why
+            self._stay_paused = why
+            self._report(Event(EventKind.MODE, t_s, mode=Mode.PAUSED, why=why))
+            return
         self.set_mode(Mode.PAUSED, t_s, why)
 
     def resume(self, t_s: float, why: str) -> None:
         if self.waiting_for_neutral:
             self._reject(t_s, "resume", "the neutral pose is not captured yet: hold still")
             return
+        self._stay_paused = ""
         self.set_mode(self._resume_mode if self.mode is Mode.PAUSED else self.mode, t_s, why)
 
     def toggle_pause(self, t_s: float, why: str) -> None:
@@ -118,6 +127,10 @@ class ActionEngine:
     def neutral_captured(self, t_s: float) -> None:
         if self.waiting_for_neutral:
             self.waiting_for_neutral = False
+            if self._stay_paused:
+                self._report(Event(EventKind.MODE, t_s, mode=Mode.PAUSED,
+                                   why=f"neutral pose captured; still paused: {self._stay_paused}"))
+                return
             self.set_mode(self._resume_mode, t_s, "neutral pose captured")
 
     def release_all(self, why: str, t_s: float) -> None:

@@ -105,38 +105,53 @@ class Built:
             (self.pipeline.recognizer is not None)
 
 
-def _calibrations(profile: dict, paths: dict, simulated_seed: int | None):
+def _calibrations(profile: dict, paths: dict, simulated_seed: int | None, devices: dict):
+    """Each sensor's calibration: its file; for a device that calibrates itself (a game
+    controller), its own calibration when there is no file yet (kept as the file's start when
+    the profile names one); on the simulator, one made on the simulated rigs."""
     from hmi.calibration import calibration_file as cf
+    from hmi.files import atomic_write
 
     cals, notes = {}, []
     for sensor in profile["sensors"]:
         sid = sensor["id"]
         path = paths[sid]
+        device = devices.get(sid)
         if path is not None and path.is_file():
             cals[sid] = cf.load(str(path))
+            if device is not None:
+                cf.check_device(cals[sid], str(path), device.kind, device.serial)
+            continue
+        if device is not None:
+            from hmi.calibration.device_calibration import from_device
+
+            cals[sid] = from_device(device.kind, device.serial, device.calibration, sid)
+            what = f"sensor {sid}: the {device.kind}'s own calibration ({device.calibration.source})"
         elif simulated_seed is not None:
             from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
 
             cals[sid] = calibrate_simulated_wisp(simulated_seed, sid)
-            if path is not None:  # kept, as a clinic would keep it; never replaces a file
-                from hmi.files import atomic_write
-
-                path.parent.mkdir(parents=True, exist_ok=True)
-                atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
-                notes.append(f"sensor {sid}: calibrated on the simulated rigs, saved {path}")
+            what = f"sensor {sid}: calibrated on the simulated rigs"
         else:
             where = path or "(no calibration named in [[sensors]])"
             raise HmiError(f"sensor {sid} has no calibration at {where}: calibrate it (hmi "
                            "calibrate), or set its calibration file in the profile")
+        if path is not None:  # kept, as a clinic would keep it; never replaces a file
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
+            notes.append(f"{what}, saved {path}")
+        else:
+            notes.append(f"{what} (name a calibration file in [[sensors]] to keep it)")
     return cals, notes
 
 
 def build(profile: dict, *, user: str, backend, events: EventStream,
           simulated_seed: int | None = None, stages=None,
-          clock: Callable[[], float] = time.monotonic) -> Built:
+          clock: Callable[[], float] = time.monotonic, devices: dict | None = None) -> Built:
     """Every stage from a validated profile. ``stages`` (calibrator, fusion, angles,
     recogniser) carries the running ones over on a profile reload; ``clock`` is the host
-    clock of the dropout watchdog."""
+    clock of the dropout watchdog; ``devices``: the connected devices by sensor id, where the
+    source knows them (:class:`hmi.io.hid_link.DeviceInfo`)."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
     from hmi.fusion.noise_settings import LIVE_FUSION, for_sensor
@@ -154,7 +169,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
                           labels=running.model.labels if running is not None else None)
     notes: list[str] = []
     if stages is None:
-        cals, notes = _calibrations(profile, check.calibration_paths, simulated_seed)
+        cals, notes = _calibrations(profile, check.calibration_paths, simulated_seed, devices or {})
         mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
         chains = {sid: for_sensor(cal, replace(LIVE_FUSION, use_magnetometer=sid in mag))
                   for sid, cal in cals.items()}
@@ -228,7 +243,7 @@ class LiveSession:
 
     def __init__(self, *, profile_path: str, backend, user: str, console: Console,
                  events: EventStream, simulated_seed: int | None = None, hotkeys: bool = True,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, devices: dict | None = None):
         self.profile_path = profile_path
         self.clock = clock
         self.backend = backend
@@ -236,9 +251,10 @@ class LiveSession:
         self.console = console
         self.events = events
         self.simulated_seed = simulated_seed
+        self.devices = devices or {}
         self.profile = schema.load(profile_path)
         self.built = build(self.profile, user=user, backend=backend, events=events,
-                           simulated_seed=simulated_seed, clock=clock)
+                           simulated_seed=simulated_seed, clock=clock, devices=self.devices)
         for note in self.built.notes:
             console.print(note, markup=False, highlight=False)
         self._want_hotkeys = hotkeys
@@ -347,7 +363,7 @@ class LiveSession:
             p = old.pipeline
             keep = old.same_stages(profile)
             new = build(profile, user=self.user, backend=self.backend, events=self.events,
-                        simulated_seed=self.simulated_seed, clock=self.clock,
+                        simulated_seed=self.simulated_seed, clock=self.clock, devices=self.devices,
                         stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
         except HmiError as exc:
             self.events(Event(EventKind.REJECTED, t, what="profile reload",
@@ -365,8 +381,17 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
              events: EventStream, seconds: float | None = None,
              simulated_seed: int | None = None, hotkeys: bool = True, view: bool = True,
              stop=None, sinks=()) -> EventStream:
-    """A :class:`LiveSession` on ``profile_path``, run on ``source``."""
-    session = LiveSession(profile_path=profile_path, backend=backend, user=user,
-                          console=console, events=events, simulated_seed=simulated_seed,
-                          hotkeys=hotkeys)
+    """A :class:`LiveSession` on ``profile_path``, run on ``source``. A source that knows its
+    devices (a game controller) is opened first: their own calibrations go into the build."""
+    devices = None
+    if hasattr(source, "devices"):
+        source.open()  # opening again in the stream loop does nothing
+        devices = source.devices
+    try:
+        session = LiveSession(profile_path=profile_path, backend=backend, user=user,
+                              console=console, events=events, simulated_seed=simulated_seed,
+                              hotkeys=hotkeys, devices=devices)
+    except BaseException:
+        source.close()
+        raise
     return session.run(source, seconds=seconds, view=view, stop=stop, sinks=sinks)

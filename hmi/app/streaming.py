@@ -116,6 +116,17 @@ def stream(source: Source, *, console: Console, title: str, seconds: float | Non
     return StreamResult(monitor, source, clock() - t0, interrupted or (own_stop and stop.is_set()))
 
 
+def device_meta(source: Source) -> dict:
+    """The log metadata naming a source's devices (a game controller: kind, serial and its
+    start-up replies, so that a replay decodes and calibrates exactly as live)."""
+    devices = getattr(source, "devices", None)
+    if not devices:
+        return {}
+    from hmi.io.hid_link import device_meta as meta
+
+    return {"devices": {str(sid): meta(info) for sid, info in devices.items()}}
+
+
 def log_sink(writer: LogWriter, source: Source):
     """A sink that writes every batch to the recording log."""
     return lambda batch, now: writer.write(batch, now, source.counters)
@@ -139,7 +150,7 @@ def run_record(*, url: str, out: str | None, user: str, seconds: float | None, f
     writers: list[LogWriter] = []
 
     def start_log() -> None:
-        writers.append(LogWriter(path, source=url, overwrite=force))
+        writers.append(LogWriter(path, source=url, overwrite=force, extra=device_meta(source)))
         console.print(f"recording {url} to {path}; Ctrl-C stops")
 
     def write(batch, now) -> None:
@@ -170,18 +181,24 @@ def run_replay(*, path: str, fast: bool, console: Console, view: bool = True) ->
 
 
 def load_samples(path: str):
-    """All samples of a log or a byte capture."""
+    """All samples of a log or a byte capture: (blocks, unreadable bytes, the devices the log
+    names by sensor id)."""
     if not os.path.isfile(path):
         raise SourceError(f"no file at {path}: give a log from `hmi record` or a capture "
                           "from `hmi simulate --out`")
     if is_log(path):
         log = read_log(path)
-        return log.blocks, log.damaged_bytes
+        devices = {}
+        if log.reports:
+            from hmi.io.hid_link import device_from_meta
+
+            devices = {int(k): device_from_meta(v) for k, v in (log.meta.get("devices") or {}).items()}
+        return log.blocks, log.damaged_bytes, devices
     blocks, counters = decode_capture(path)
     if not counters.sensors:
         raise SourceError(f"{path} holds no WISP packets: it is neither a wisp-hmi log nor a "
                           "byte capture of the base station")
-    return blocks, 0
+    return blocks, 0, {}
 
 
 def run_export(*, path: str, csv_path: str, console: Console,
@@ -189,7 +206,7 @@ def run_export(*, path: str, csv_path: str, console: Console,
     """Write a log or a byte capture as CSV (one row per sample), with calibrated columns for the
     sensors whose calibration files are given; ``sensors``: only theirs (default every sensor).
     Returns the number of rows."""
-    blocks, damaged = load_samples(path)
+    blocks, damaged, devices = load_samples(path)
     if sensors:
         wanted, present = set(sensors), sorted({b.sensor_id for b in blocks})
         missing = sorted(wanted - set(present))
@@ -198,6 +215,15 @@ def run_export(*, path: str, csv_path: str, console: Console,
                            f"{', '.join(map(str, present)) or 'none'}")
         blocks = [b for b in blocks if b.sensor_id in wanted]
     columns, extra = (), None
+    if devices and not cal_paths:  # a controller's log: its own calibration, as when it was live
+        from hmi.calibration.apply import calibrated_columns
+        from hmi.calibration.device_calibration import from_device
+
+        cals = {sid: from_device(d.kind, d.serial, d.calibration, sid) for sid, d in devices.items()}
+        columns, extra, _ = calibrated_columns(blocks, cals)
+        for sid, d in sorted(devices.items()):
+            console.print(f"sensor {sid}: {d.kind} {d.serial}: {d.calibration.source}",
+                          markup=False, highlight=False)
     if cal_paths:
         from hmi.calibration import calibration_file as cf
         from hmi.calibration.apply import calibrated_columns

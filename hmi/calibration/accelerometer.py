@@ -44,6 +44,8 @@ class StaticPoses:
     """Sample index ranges [start, end) of the poses in the recording."""
     n_samples: np.ndarray
     """(k,) samples per pose."""
+    zero_counts: float = parts.ZERO_COUNTS
+    """Where a zero reading sits in these counts (the WISP's mid-scale; 0 for signed counts)."""
 
 
 def find_poses(rec: RawRecording,
@@ -57,12 +59,13 @@ def find_poses(rec: RawRecording,
     for a, b in intervals:
         if clipped[a:b].any():
             raise CalibrationError(
-                f"{rec.path}: the pose at t = {rec.t_s[a]:.1f} s has clipped samples (0 or "
-                "4095): the accelerometer was out of range; hold the sensor still and "
-                "record that pose again")
+                f"{rec.path}: the pose at t = {rec.t_s[a]:.1f} s has clipped samples "
+                f"({rec.counts.min} or {rec.counts.max}, the limits of {rec.counts.describe()} "
+                "counts): the accelerometer was out of range (or the counts are wider: --bits); "
+                "hold the sensor still and record that pose again")
         keep.append((a, b))
     means = np.array([acc[a:b].mean(axis=0) for a, b in keep]).reshape(-1, 3)
-    return StaticPoses(means, keep, np.array([b - a for a, b in keep]))
+    return StaticPoses(means, keep, np.array([b - a for a, b in keep]), rec.counts.zero)
 
 
 def check_poses(poses: StaticPoses, source: str, min_poses: int = MIN_POSES) -> dict:
@@ -73,7 +76,7 @@ def check_poses(poses: StaticPoses, source: str, min_poses: int = MIN_POSES) -> 
             f"{source}: found {k} still poses, need at least {min_poses} (the paper uses 18): "
             "hold the sensor still for 3 s in more orientations, each axis up and down and "
             "the edges between")
-    up = (poses.mean_counts - parts.ZERO_COUNTS)
+    up = (poses.mean_counts - poses.zero_counts)
     up /= np.linalg.norm(up, axis=1, keepdims=True)
     gaps = {}
     for name, d in _DIRECTIONS.items():
@@ -149,10 +152,18 @@ class EightParameterCalibrator(_Calibrator):
             jac[:, 3 + k] = u[:, i] * d[:, j]
         return r, jac
 
-    def fit(self, pose_counts: np.ndarray) -> "EightParameterCalibrator":
+    def fit(self, pose_counts: np.ndarray, zero_counts: float = parts.ZERO_COUNTS
+            ) -> "EightParameterCalibrator":
+        """From the factory nominal values (paper): the WISP's datasheet figures; for another
+        sensor's counts (``zero_counts`` not the WISP's), zero at ``zero_counts`` and the scale
+        that puts the poses' median at g."""
         x = np.asarray(pose_counts, dtype=float)
-        s = 1.0 / parts.ACC_COUNTS_PER_MPS2
-        theta = np.array([parts.ZERO_COUNTS] * 3 + [s, s, 0.0, 0.0, s])
+        if zero_counts == parts.ZERO_COUNTS:
+            s = 1.0 / parts.ACC_COUNTS_PER_MPS2
+        else:
+            s = self.gravity_mps2 / float(np.median(np.linalg.norm(x - zero_counts, axis=1)))
+        self._s = s
+        theta = np.array([zero_counts] * 3 + [s, s, 0.0, 0.0, s])
         # unit-free steps: counts for biases, relative for the matrix
         scale = np.array([1.0, 1.0, 1.0, s, s, s, s, s])
 
@@ -176,7 +187,7 @@ class EightParameterCalibrator(_Calibrator):
     def _hessian(self, theta, x, h=1e-6):
         """Newton's Hessian of 1/2 sum r^2: J'J plus the second-order term, by central
         differences of the analytic gradient."""
-        scale = np.array([1.0] * 3 + [1.0 / parts.ACC_COUNTS_PER_MPS2] * 5)
+        scale = np.array([1.0] * 3 + [self._s] * 5)
         hess = np.empty((8, 8))
         for k in range(8):
             e = np.zeros(8)

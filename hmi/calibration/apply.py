@@ -17,7 +17,7 @@ from hmi.calibration.calibration_file import WispCalibration
 from hmi.calibration.gyroscope import rest_at_start
 from hmi.calibration.recording_csv import RawRecording
 from hmi.errors import CalibrationError
-from hmi.io import parts
+from hmi.io.counts import HID_COUNTS, WISP_COUNTS
 from hmi.io.protocol import SAMPLE_RATE_HZ
 from hmi.io.samples import SampleBlock
 
@@ -57,7 +57,7 @@ def calibrate_recording(cal: WispCalibration, rec: RawRecording,
             notes.append("the recording does not start at rest: the stored gyroscope bias is "
                          "used until the first still second (start recordings with 3 s of rest)")
         if track_gyro_bias:
-            tracker = RestBiasTracker(bias, parts.GYRO_COUNTS_PER_DPS, tracker_settings(cal.fusion),
+            tracker = RestBiasTracker(bias, sc.counts_per_unit, tracker_settings(cal.fusion),
                                       from_first_rest=from_rest)
             acc = cal.get("accelerometer")
             biases = tracker.update(rec.t_s, counts, acc.apply(rec.group("acc"))
@@ -128,7 +128,7 @@ class StreamCalibrator:
         tracker = self._trackers.get(block.sensor_id)
         if tracker is None:
             tracker = self._trackers[block.sensor_id] = RestBiasTracker(
-                gyro_cal.bias_counts, parts.GYRO_COUNTS_PER_DPS,
+                gyro_cal.bias_counts, gyro_cal.counts_per_unit,
                 self._tracker_settings or tracker_settings(cal.fusion), from_first_rest=True)
         counts = block.counts.astype(float)
         acc = acc_cal.apply(counts[:, 0:3])
@@ -158,7 +158,8 @@ def calibrated_columns(blocks: list[SampleBlock], cals: dict[int, WispCalibratio
             notes.append(f"sensor {sid} (from its calibration file) is not in the recording")
             continue
         joined = join_blocks(mine, sid)
-        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts)
+        fmt = WISP_COUNTS if joined.clock == "wisp-network" else HID_COUNTS
+        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts, fmt)
         arrays, cal_notes = calibrate_recording(cal, rec)
         notes += [f"sensor {sid}: {note}" for note in cal_notes]
         values = np.full((len(joined), len(columns)), np.nan)

@@ -41,6 +41,9 @@ class BiasTrackerSettings:
     """A still window whose mean differs from the bias by more than this (or by more than
     three standard deviations of the estimate, when it has gone unseen for long) is a slow
     turn, not bias."""
+    first_rest_max_offset_dps: float = 10.0
+    """The first rest replaces the stored bias only within this of it: a steady turn (a constant
+    rate looks as still as a rest to the deviations) is not taken for a bias of 30 deg/s."""
     tremor_lowpass_hz: float | None = 1.5
     """The windows are of the signals low-passed here (4th-order Butterworth, causal): a
     tremor (4-12 Hz) does not make a person holding still look as if moving, while every
@@ -141,7 +144,8 @@ class RestBiasTracker:
             if self._needs_rest:
                 # the first rest replaces the bias outright: only once the window has been
                 # still for a window's length more (not the tail of a movement)
-                if runs[i] >= 2 * window:
+                first_max = self.settings.first_rest_max_offset_dps * self._counts_per_dps
+                if runs[i] >= 2 * window and np.all(np.abs(mean[i] - bias) < first_max):
                     bias, self._needs_rest = mean[i].copy(), False
                     p, p_t = noise_var / window, now
             elif dt[i] > 0:

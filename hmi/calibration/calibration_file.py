@@ -18,9 +18,12 @@ from hmi import __version__
 from hmi.calibration.quality import check_quality
 from hmi.errors import CalibrationError
 from hmi.files import replace_keeping_previous
+from hmi.io.counts import CountFormat
 
 FORMAT = "wisp-hmi calibration"
 VERSION = 1
+FACTORY_MODEL = "factory (device)"
+"""The model of a section taken from the device itself (a game controller's factory calibration)."""
 SECTIONS = {"accelerometer": "m/s^2", "gyroscope": "deg/s", "magnetometer": "normalised"}
 
 
@@ -54,17 +57,25 @@ class SensorCalibration:
         b = self.bias_counts if bias_counts is None else bias_counts
         return (np.asarray(counts, dtype=float) - b) @ self.matrix.T
 
+    @property
+    def counts_per_unit(self) -> float:
+        """The mean sensitivity, counts per physical unit (the WISP gyroscope's 2.73 counts per
+        deg/s; a game controller's 16; thresholds given in units use it)."""
+        return float(3.0 / np.sum(np.linalg.norm(self.matrix, axis=1)))
+
     def to_dict(self) -> dict:
         return {"model": self.model, "unit": self.unit,
                 "bias_counts": self.bias_counts.tolist(), "matrix": self.matrix.tolist(),
-                "residual_rms": self.residual_rms, "provenance": self.provenance}
+                "residual_rms": None if np.isnan(self.residual_rms) else self.residual_rms,
+                "provenance": self.provenance}
 
     @classmethod
     def from_dict(cls, d: dict, where: str) -> "SensorCalibration":
         try:
             return cls(bias_counts=np.array(d["bias_counts"], dtype=float),
                        matrix=np.array(d["matrix"], dtype=float), unit=str(d["unit"]),
-                       model=str(d["model"]), residual_rms=float(d["residual_rms"]),
+                       model=str(d["model"]),
+                       residual_rms=float("nan") if d["residual_rms"] is None else float(d["residual_rms"]),
                        provenance=dict(d.get("provenance", {})))
         except (KeyError, TypeError, ValueError) as exc:
             raise CalibrationError(f"{where} is malformed ({exc}): calibrate again, or restore "
@@ -82,6 +93,16 @@ class WispCalibration:
     fusion: dict | None = None
     """The fusion settings that follow from it, with their source (docs/fusion.md); the
     calibration steps write them, ``hmi fuse`` and ``hmi run`` only read them."""
+    counts: dict | None = None
+    """How wide and whether signed its raw counts are (``{"bits": 16, "signed": true}``); None:
+    a WISP's 12-bit unsigned (:class:`hmi.io.counts.CountFormat`)."""
+    device: dict | None = None
+    """The device it belongs to, ``{"kind": ..., "serial": ...}`` (a game controller, a phone);
+    None for a WISP, which the sensor id names. Never applied to another device."""
+
+    @property
+    def count_format(self) -> CountFormat:
+        return CountFormat.from_dict(self.counts)
 
     def get(self, section: str) -> SensorCalibration | None:
         return self.sections.get(section)
@@ -93,7 +114,8 @@ class WispCalibration:
         return cal
 
     def to_dict(self) -> dict:
-        extra = {k: v for k, v in (("noise", self.noise), ("fusion", self.fusion)) if v}
+        extra = {k: v for k, v in (("counts", self.counts), ("device", self.device), ("noise", self.noise),
+                                   ("fusion", self.fusion)) if v}
         return {"format": FORMAT, "version": VERSION, "sensor_id": self.sensor_id,
                 **{name: cal.to_dict() for name, cal in self.sections.items()}, **extra}
 
@@ -119,6 +141,20 @@ def load(path: str) -> WispCalibration:
     for name in SECTIONS:
         if name in data:
             cal.sections[name] = SensorCalibration.from_dict(data[name], f"{path}: {name}")
+    counts = data.get("counts")
+    if counts is not None:
+        try:
+            cal.counts = CountFormat.from_dict(counts).to_dict()
+        except (KeyError, TypeError, ValueError):
+            raise CalibrationError(f"{path}: the counts section must give bits (8-32) and signed: "
+                                   "calibrate again, or restore the file from a backup") from None
+    device = data.get("device")
+    if device is not None:
+        if not (isinstance(device, dict) and isinstance(device.get("kind"), str)
+                and isinstance(device.get("serial", ""), str)):
+            raise CalibrationError(f"{path}: the device section must name a kind and a serial: "
+                                   "calibrate again, or restore the file from a backup")
+        cal.device = {"kind": device["kind"], "serial": device.get("serial", "")}
     for name in ("noise", "fusion"):
         value = data.get(name)
         if value is None:
@@ -138,6 +174,19 @@ def store_noise(path: str, cal: WispCalibration, noise: dict, fusion: dict) -> N
     kept); the previous file is kept as ``PATH.bak``."""
     cal.noise, cal.fusion = noise, fusion
     replace_keeping_previous(path, [json.dumps(cal.to_dict(), indent=2) + "\n"])
+
+
+def check_device(cal: WispCalibration, path: str, kind: str, serial: str) -> None:
+    """A calibration file that names its device is only applied to that device."""
+    if cal.device is None:
+        raise CalibrationError(f"{path} is a WISP's calibration and this sensor is a {kind}: "
+                               "name another file in the profile (or none: the controller's own "
+                               "calibration is the start)")
+    if cal.device["kind"] != kind or (cal.device["serial"] and serial and cal.device["serial"] != serial):
+        raise CalibrationError(f"{path} is the calibration of the {cal.device['kind']} "
+                               f"{cal.device['serial'] or ''}".rstrip() + f", not of this {kind} "
+                               f"{serial}".rstrip() + ": name this controller's own file in the "
+                               "profile, or calibrate it")
 
 
 def load_or_empty(path: str | None) -> WispCalibration:
@@ -163,6 +212,8 @@ def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration, 
     compare), unless ``keep_worse``: a worse fit never replaces a better one by accident."""
     check_quality(section, new.residual_rms, accept_poor_fit=accept_poor_fit)
     existing = cal.get(section)
+    if existing is not None and existing.model == FACTORY_MODEL:
+        existing = None  # the device's own calibration is where a fit starts, not a rival
     if existing is not None and not keep_worse and existing.model != new.model:
         raise CalibrationError(
             f"the stored {section} fit was made another way ({existing.model}); the two "

@@ -73,7 +73,7 @@ class PoseGyroCalibrator:
             m = theta.reshape(3, 3)
             return np.concatenate([predict(m, mv) - mv[3] for mv in moves])
 
-        theta0 = (np.eye(3) / parts.GYRO_COUNTS_PER_DPS).ravel()
+        theta0 = (np.eye(3) * self._start_dps_per_count(moves, rec)).ravel()
         result = least_squares(residuals, theta0, method="lm", x_scale="jac")
         self.matrix_ = result.x.reshape(3, 3)
         err = residuals(result.x).reshape(-1, 3)
@@ -82,6 +82,24 @@ class PoseGyroCalibrator:
         self.bias_counts_ = still_bias[0]
         self.move_s_ = float(np.mean([mv[0].sum() for mv in moves]))
         return self
+
+    @staticmethod
+    def _start_dps_per_count(moves, rec: RawRecording) -> float:
+        """Where the fit starts: the WISP's datasheet sensitivity; for another sensor's counts,
+        the scale that makes the integrated turns as large as the gravity changes say (a turn
+        about gravity does not show in it, so the median over the moves)."""
+        if rec.counts.bits == 12 and not rec.counts.signed:
+            return 1.0 / parts.GYRO_COUNTS_PER_DPS
+        ratios = []
+        for dt, counts, u0, u1 in moves:
+            seen = np.degrees(np.arccos(np.clip(u0 @ u1, -1.0, 1.0)))
+            integrated = np.linalg.norm((0.5 * (counts[1:] + counts[:-1]) * dt[:, None]).sum(axis=0))
+            if seen > 10.0 and integrated > 0:
+                ratios.append(seen / integrated)
+        if not ratios:
+            raise CalibrationError(f"{rec.path}: no move between poses tilts the sensor by more "
+                                   "than 10 degrees: turn it between poses, not only about gravity")
+        return float(np.median(ratios))
 
     def calibration(self, sources: list[str]) -> SensorCalibration:
         if not hasattr(self, "matrix_"):

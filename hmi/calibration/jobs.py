@@ -30,6 +30,7 @@ from hmi.calibration.noise import NoiseFigures, pose_noise
 from hmi.calibration.recording_csv import read_encoder, read_recording
 from hmi.errors import CalibrationError, OutputFileError
 from hmi.files import atomic_write, check_output, same_file
+from hmi.io.counts import WISP_COUNTS, CountFormat
 
 MAX_MISS_DEG = 25.0
 
@@ -69,6 +70,19 @@ def start_file(out: str, base: str | None, inputs: list[str], storing: Storing) 
     return cf.load(base) if base else cf.WispCalibration()
 
 
+def count_format(cal: cf.WispCalibration, given: CountFormat | None) -> CountFormat:
+    """The counts' width and sign: as given (``--bits``, ``--signed``, then stored in the file),
+    else as the calibration file says (a WISP's 12-bit unsigned when it says nothing). A file
+    made for other counts is not extended with these."""
+    if given is None:
+        return cal.count_format
+    if cal.counts is not None and cal.count_format != given:
+        raise CalibrationError(f"the calibration file is for {cal.count_format.describe()} counts, "
+                               f"not {given.describe()}: leave out --bits/--signed, or start a new --out")
+    cal.counts = given.to_dict() if given != WISP_COUNTS else cal.counts
+    return given
+
+
 def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> None:
     """A calibration file belongs to one sensor: a recording of another is refused, both ids
     named; a file that names none takes the recording's."""
@@ -84,17 +98,18 @@ def claim_sensor(cal: cf.WispCalibration, rec, cal_path: str, rec_path: str) -> 
 
 def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
                     gravity_mps2: float, storing: Storing, base: str | None = None,
-                    settings_for: Callable[[NoiseFigures], dict] | None = None) -> list[str]:
+                    settings_for: Callable[[NoiseFigures], dict] | None = None,
+                    counts: CountFormat | None = None) -> list[str]:
     """``hmi calibrate accel``: find the still poses in one recording, fit the 8- and 9-parameter
     models, store the chosen one in the calibration file. With ``settings_for``, the white
     noise within the poses and the settings it gives are stored with it (in the same write),
     unless the file holds a measurement from a long still recording."""
     cal = start_file(out, base, [rec_path], storing)
-    rec = read_recording(rec_path, sensor)
+    rec = read_recording(rec_path, sensor, count_format(cal, counts))
     claim_sensor(cal, rec, base or out, rec_path)
     poses = find_poses(rec)
     coverage = check_poses(poses, rec_path, min_poses=9 if model == "9" else 8)
-    fits = {"8": EightParameterCalibrator(gravity_mps2).fit(poses.mean_counts),
+    fits = {"8": EightParameterCalibrator(gravity_mps2).fit(poses.mean_counts, poses.zero_counts),
             "9": NineParameterCalibrator(gravity_mps2).fit(poses.mean_counts)}
     chosen = fits[model]
     section = cf.SensorCalibration(
@@ -127,13 +142,15 @@ def calibrate_accel(rec_path: str, out: str, *, sensor: int | None, model: str,
 
 
 def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
-                   sensor: int | None, storing: Storing, poses_path: str | None = None) -> list[str]:
+                   sensor: int | None, storing: Storing, poses_path: str | None = None,
+                   counts: CountFormat | None = None) -> list[str]:
     """``hmi calibrate gyro``: fit the gyroscope against pendulum runs (or, with ``poses_path``,
     from still poses with moves between) and store it."""
     cal = start_file(out, cal_path, [poses_path or "", *(p for run in runs for p in run)], storing)
     acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
+    fmt = count_format(cal, counts)
     if poses_path:
-        rec = read_recording(poses_path, sensor)
+        rec = read_recording(poses_path, sensor, fmt)
         claim_sensor(cal, rec, cal_path, poses_path)
         fit = PoseGyroCalibrator(acc).fit(rec)
         section = fit.calibration([poses_path])
@@ -142,7 +159,7 @@ def calibrate_gyro(cal_path: str, runs: list[tuple[str, str]], out: str, *,
         if not runs:
             raise CalibrationError("give pendulum runs (--run REC.csv ENC.csv, repeated) or "
                                    "--poses REC.csv for the equipment-free method")
-        pendulum = [PendulumRun(read_recording(r, sensor), read_encoder(e)) for r, e in runs]
+        pendulum = [PendulumRun(read_recording(r, sensor, fmt), read_encoder(e)) for r, e in runs]
         for (r, _), run in zip(runs, pendulum):
             claim_sensor(cal, run.recording, cal_path, r)
         fit = PendulumCalibrator(acc).fit(pendulum)
@@ -159,7 +176,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
     """``hmi calibrate mag``: fit the magnetometer (ellipsoid, or min/max), optionally aligned to
     the accelerometer's axes, and store it."""
     cal = start_file(out, cal_path, [rec_path, align_path or ""], storing)
-    rec = read_recording(rec_path, sensor)
+    rec = read_recording(rec_path, sensor, cal.count_format)
     claim_sensor(cal, rec, cal_path or out, rec_path)
     counts = rec.group("mag")
     fit = MinMaxCalibrator().fit(counts) if method == "minmax" else EllipsoidCalibrator().fit(counts)
@@ -176,7 +193,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
         raise CalibrationError("aligning needs the accelerometer calibration: give --cal "
                                "with one (hmi calibrate accel)")
     if acc is not None and align_path:
-        poses_rec = read_recording(align_path, sensor)
+        poses_rec = read_recording(align_path, sensor, cal.count_format)
         poses = find_poses(poses_rec)
         up = np.array([acc.apply(poses_rec.group("acc")[a:b]).mean(axis=0) for a, b in poses.intervals])
         mu = np.array([fit.transform(poses_rec.group("mag")[a:b]).mean(axis=0)
@@ -210,7 +227,7 @@ def calibrate_mag(rec_path: str, cal_path: str | None, out: str, *, sensor: int 
 def apply_calibration(cal_path: str, in_path: str, out: str, *, sensor: int | None) -> list[str]:
     """``hmi calibrate apply``: a recording's columns plus the calibrated ones, written to ``out``."""
     cal = cf.load(cal_path)
-    rec = read_recording(in_path, sensor)
+    rec = read_recording(in_path, sensor, cal.count_format)
     claim_sensor(cal, rec, cal_path, in_path)
     arrays, notes = calibrate_recording(cal, rec)
     if not arrays:

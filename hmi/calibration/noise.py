@@ -148,6 +148,8 @@ def pose_noise(cal, rec, intervals: list[tuple[int, int]], source: str) -> Noise
     pose only, so a bias that steps between poses does not count."""
     if not (rec.has("gyro") and cal.get("accelerometer")):
         return None
+    if cal.get("gyroscope") is None and (rec.counts.bits, rec.counts.signed) != (12, False):
+        return None  # no sensitivity to read deg/s with: the WISP's datasheet is not this sensor's
     rows = np.zeros(len(rec.t_s), dtype=bool)
     for a, b in intervals:
         rows[a:b] = True

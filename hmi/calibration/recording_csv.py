@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hmi.errors import CalibrationError
-from hmi.io.protocol import CHANNELS, RAW_MAX
+from hmi.io.counts import WISP_COUNTS, CountFormat
+from hmi.io.protocol import CHANNELS
 
 GROUPS = {"acc": CHANNELS[0:3], "gyro": CHANNELS[3:6], "mag": CHANNELS[6:9]}
 
@@ -33,12 +34,18 @@ class RawRecording:
     """The file's rows as text (kept so that ``apply`` can copy the input's columns)."""
     sensor_id: int | None = None
     """The WISP, when the file has a sensor column."""
+    counts: CountFormat = WISP_COUNTS
+    """How wide the counts are, and whether signed (``--bits``, ``--signed``)."""
 
     @classmethod
-    def from_counts(cls, name: str, t_s: np.ndarray, counts: np.ndarray) -> "RawRecording":
-        """A recording held in memory: (n, 9) counts in CHANNELS order (a rig run, a log)."""
+    def from_counts(cls, name: str, t_s: np.ndarray, counts: np.ndarray,
+                    fmt: CountFormat = WISP_COUNTS) -> "RawRecording":
+        """A recording held in memory: (n, 9) or (n, 6) counts in CHANNELS order (a rig run, a
+        log; a 6-axis sensor has no magnetometer columns)."""
+        counts = np.asarray(counts)
         return cls(name, np.asarray(t_s, dtype=float),
-                   {c: np.asarray(counts)[:, i].astype(float) for i, c in enumerate(CHANNELS)}, [], [])
+                   {c: counts[:, i].astype(float) for i, c in enumerate(CHANNELS[:counts.shape[1]])},
+                   [], [], counts=fmt)
 
     @property
     def rate_hz(self) -> float:
@@ -57,9 +64,10 @@ class RawRecording:
         return all(c in self.columns for c in GROUPS[name])
 
     def clipped(self, name: str) -> np.ndarray:
-        """(n,) bool samples where any axis of the group sits at 0 or 4095."""
+        """(n,) bool samples where any axis of the group sits at a limit of its counts (0 or
+        4095 for a WISP)."""
         x = self.group(name)
-        return np.any((x <= 0) | (x >= RAW_MAX), axis=1)
+        return np.any((x <= self.counts.min) | (x >= self.counts.max), axis=1)
 
 
 def read_table(path: str) -> tuple[list[str], list[list[str]]]:
@@ -138,8 +146,11 @@ def rows_of_sensor(path: str, header: list[str], rows: list, sensor: int | None)
     return picked, sensor
 
 
-def read_recording(path: str, sensor: int | None = None) -> RawRecording:
-    """Read a raw-count recording; ``sensor`` picks one WISP from a multi-sensor file."""
+def read_recording(path: str, sensor: int | None = None,
+                   counts: CountFormat | None = None) -> RawRecording:
+    """Read a raw-count recording; ``sensor`` picks one WISP from a multi-sensor file;
+    ``counts`` says how wide and whether signed its counts are (default: a WISP's 12-bit
+    unsigned); counts outside that range are refused with what to give instead."""
     header, rows = read_table(path)
     if not header or header[0] != "t_s":
         raise CalibrationError(f"{path}: the first column must be t_s (seconds), not "
@@ -152,8 +163,16 @@ def read_recording(path: str, sensor: int | None = None) -> RawRecording:
     values = numeric_columns(path, header, rows, ["t_s", *present])
     t_s = values.pop("t_s")
     check_time(path, t_s)
+    fmt = counts or WISP_COUNTS
+    low = min(float(v.min()) for v in values.values())
+    high = max(float(v.max()) for v in values.values())
+    if low < fmt.min or high > fmt.max:
+        hint = "--signed (with --bits N)" if low < 0 and not fmt.signed else "--bits N"
+        raise CalibrationError(f"{path}: its counts run from {low:g} to {high:g}, outside "
+                               f"{fmt.describe()} counts ({fmt.min} to {fmt.max}): give {hint} for "
+                               "its sensor (e.g. --bits 16 --signed for most MEMS chips)")
     return RawRecording(path=path, t_s=t_s, columns=values, header=header, rows=rows,
-                        sensor_id=sensor_id)
+                        sensor_id=sensor_id, counts=fmt)
 
 
 @dataclass(frozen=True)

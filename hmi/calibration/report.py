@@ -76,7 +76,7 @@ def write_report(*, cal_path: str, out: str, sensor: int | None = None,
     plt = pyplot()
     if accel_path:
         acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
-        rec = read_recording(accel_path, sensor)
+        rec = read_recording(accel_path, sensor, cal.count_format)
         err, means = accel_errors(acc, rec)
         rows += [("Acc. mean error (m/s²)", err.mean()), ("Acc. error std. dev. (m/s²)", err.std())]
         fig, ax = plt.subplots(1, 2, figsize=(10, 4))
@@ -90,7 +90,7 @@ def write_report(*, cal_path: str, out: str, sensor: int | None = None,
         figures.append(_save(fig, out, "accel_poses.png"))
     if runs:
         cal.require("gyroscope", cal_path, "hmi calibrate gyro")
-        runs = [PendulumRun(read_recording(r, sensor), read_encoder(e)) for r, e in runs]
+        runs = [PendulumRun(read_recording(r, sensor, cal.count_format), read_encoder(e)) for r, e in runs]
         err, example = gyro_errors(cal, runs)
         rows += [("Gyro mean error (°/s)", err.mean()), ("Gyro error std. dev. (°/s)", err.std())]
         fig, ax = plt.subplots(figsize=(10, 4))
@@ -101,11 +101,11 @@ def write_report(*, cal_path: str, out: str, sensor: int | None = None,
         figures.append(_save(fig, out, "gyro_pendulum.png"))
     if mag_path:
         mag = cal.require("magnetometer", cal_path, "hmi calibrate mag")
-        counts = read_recording(mag_path, sensor).group("mag")
+        counts = read_recording(mag_path, sensor, cal.count_format).group("mag")
         if gimbal:
             runs = []
             for mounting, rec_path, enc_path in gimbal:
-                rec, enc = read_recording(rec_path, sensor), read_encoder(enc_path)
+                rec, enc = read_recording(rec_path, sensor, cal.count_format), read_encoder(enc_path)
                 runs.append(GimbalRun(rec.t_s, rec.group("mag"), enc.t_s, enc.angle_deg, mounting))
             err = mag_errors(mag, GimbalReference().fit(runs), counts)
             rows += [("Mag. mean error", err.mean()), ("Mag. error std. dev.", err.std())]

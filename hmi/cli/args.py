@@ -65,24 +65,28 @@ def screen_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def take_count(text: str) -> int:
+def _whole(text: str, low: int, high: int, what: str, out_of_range: str) -> int:
+    """A whole number from ``low`` to ``high``; the messages say what to give."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError("give a number of takes, e.g. 5") from None
-    if not 1 <= value <= 50:
-        raise argparse.ArgumentTypeError("give 1 to 50 takes per gesture (3 or more to train)")
+        raise argparse.ArgumentTypeError(f"give {what}") from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(out_of_range)
     return value
+
+
+def take_count(text: str) -> int:
+    return _whole(text, 1, 50, "a number of takes, e.g. 5", "give 1 to 50 takes per gesture (3 or more to train)")
 
 
 def sensor_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError("give a sensor id, a whole number such as 1") from None
-    if not 0 <= value <= 254:
-        raise argparse.ArgumentTypeError("give a sensor id from 0 to 254")
-    return value
+    return _whole(text, 0, 254, "a sensor id, a whole number such as 1", "give a sensor id from 0 to 254")
+
+
+def count_bits(text: str) -> int:
+    return _whole(text, 8, 32, "the counts' width in bits, e.g. 16",
+                  "give a width of 8 to 32 bits (a WISP's are 12, most MEMS chips' 16)")
 
 
 def add_sensor_option(p: argparse.ArgumentParser, required: bool = False) -> None:

@@ -6,7 +6,7 @@ import argparse
 import os
 
 from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
-from hmi.cli.args import add_sensor_option, local_gravity, positive_seconds
+from hmi.cli.args import add_sensor_option, count_bits, local_gravity, positive_seconds
 from hmi.errors import CalibrationError
 from hmi.files import check_output
 
@@ -18,7 +18,8 @@ Calibrate one WISP, step by step, into one JSON file (docs/calibration.md):
   hmi calibrate noise STILL.csv --cal CAL.json --out CAL.json   (optional: 20 min lying still)
   hmi calibrate apply --cal CAL.json IN.csv --out OUT.csv
   hmi calibrate report --cal CAL.json --accel REC.csv ... --out FOLDER
-Recordings are CSV: t_s, then raw counts acc_x..mag_z (extra columns ignored)."""
+Recordings are CSV: t_s, then raw counts acc_x..mag_z (extra columns ignored; mag_* only where
+the sensor has one); counts other than a WISP's 12-bit unsigned: --bits N [--signed]."""
 
 
 def add_parsers(sub) -> None:
@@ -37,6 +38,13 @@ def add_parsers(sub) -> None:
         p.add_argument("--accept-poor-fit", action="store_true",
                        help="store a fit past its quality limit (docs/calibration.md)")
 
+    def widths(p):
+        p.add_argument("--bits", type=count_bits, default=None, metavar="N",
+                       help="the raw counts are N bits wide (default: a WISP's 12, or what the "
+                       "--cal file says); stored in the calibration file")
+        p.add_argument("--signed", action="store_true",
+                       help="the counts are signed (most MEMS chips), not unsigned about mid-scale")
+
     p = steps.add_parser("accel", help="from still poses in one recording",
                          description="Finds the still poses in one continuous recording "
                          "(hold each of 18 orientations still for 3-5 s), checks their "
@@ -48,6 +56,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--gravity", type=local_gravity, default=9.81, metavar="MPS2",
                    help="local gravity in m/s^2 (default 9.81, the paper's)")
     p.add_argument("--cal", default=None, metavar="CAL.json", help="start from this file")
+    widths(p)
 
     p = steps.add_parser("gyro", help="against pendulum runs, or from still poses",
                          description="Fits the gyroscope's 3x3 matrix (misalignment, "
@@ -61,6 +70,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--poses", metavar="REC.csv", default=None,
                    help="equipment-free: a recording of still poses with moves between")
     common(p, "file to write (holds the accelerometer and the gyroscope)")
+    widths(p)
 
     p = steps.add_parser("mag", help="the run-time procedure: rotate, each axis north and south",
                          description="Rotate the sensor until each axis has pointed to "
@@ -149,6 +159,17 @@ def rig(args, _console) -> list[str]:
                      feedback=args.feedback, minutes=args.minutes)
 
 
+def counts_of(args):
+    """--bits N [--signed] as a count format (None: as the calibration file says)."""
+    from hmi.io.counts import CountFormat
+
+    if args.bits is None:
+        if args.signed:
+            raise CalibrationError("--signed goes with --bits N (e.g. --bits 16 --signed)")
+        return None
+    return CountFormat(args.bits, args.signed)
+
+
 def calibrate(args, console) -> list[str]:
     from hmi.calibration import jobs
 
@@ -160,7 +181,8 @@ def calibrate(args, console) -> list[str]:
 
         return jobs.calibrate_accel(args.recording, args.out, sensor=args.sensor,
                                     model=args.model, gravity_mps2=args.gravity,
-                                    storing=storing, base=args.cal, settings_for=chain_dict)
+                                    storing=storing, base=args.cal, settings_for=chain_dict,
+                                    counts=counts_of(args))
     if args.step == "noise":
         from hmi.fusion.noise_job import calibrate_noise
 
@@ -168,7 +190,8 @@ def calibrate(args, console) -> list[str]:
                                storing=storing)
     if args.step == "gyro":
         return jobs.calibrate_gyro(args.cal, [tuple(r) for r in args.run], args.out,
-                                   sensor=args.sensor, storing=storing, poses_path=args.poses)
+                                   sensor=args.sensor, storing=storing, poses_path=args.poses,
+                                   counts=counts_of(args))
     if args.step == "mag":
         recording = args.recording
         if args.source:

@@ -8,6 +8,7 @@ import sys
 from rich.console import Console
 
 from hmi.cli.args import add_sim_options, positive_seconds, screen_size
+from hmi.io.devices import DEVICE_KINDS
 from hmi.output.choose import NAMES
 
 
@@ -20,8 +21,10 @@ def add_parsers(sub) -> None:
                        "refused and the running profile stays in force.")
     p.add_argument("--profile", required=True, metavar="PROFILE",
                    help="a profile file, or a name in the user's profiles folder or profiles/")
-    p.add_argument("--source", "--port", dest="source", required=True, metavar="URL",
-                   help="the base station (/dev/ttyUSB0, COM3, a pyserial URL), replay:LOG or sim:")
+    p.add_argument("--source", "--port", dest="source", default=None, metavar="URL",
+                   help="the base station (/dev/ttyUSB0, COM3, a pyserial URL), a game controller "
+                   "(hid:KIND, hid:VID:PID, hid:?serial=S), replay:LOG or sim: (docs/sensors.md); default: "
+                   "the source the profile's [[sensors]] name")
     p.add_argument("--output", choices=NAMES, default=None,
                    help="uinput, x11, pynput or dry-run (default: $WISP_HMI_OUTPUT, else "
                    "automatic)")
@@ -52,6 +55,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace the --actions FILE if it exists")
     p.add_argument("--profile", default="head-mouse", metavar="PROFILE",
                    help="another profile for the demo user (default head-mouse)")
+    p.add_argument("--device", choices=DEVICE_KINDS, default=None,
+                   help="the user wears a simulated game controller of this kind instead of a "
+                   "WISP (read through the hid: source, docs/sensors.md)")
 
 
 def demo(args, console: Console) -> int:
@@ -70,7 +76,7 @@ def demo(args, console: Console) -> int:
                            output_name=output, record_path=args.record,
                            actions_path=args.actions, console=console,
                            profile=args.profile, packet_loss=args.loss,
-                           byte_error_rate=args.corrupt)
+                           byte_error_rate=args.corrupt, device=args.device)
     console.print(_summary(events), markup=False, highlight=False)
     return 0
 
@@ -85,6 +91,7 @@ def run(args, console: Console) -> int:
 
     path = resolve_profile(args.profile, args.user)
     profile = schema.load(path)
+    args.source = source_of(profile, args.source, path)
     check = check_profile(profile, user=args.user, simulated=args.source.startswith("sim:"))
     name = choose_name(args.output)
     status = Console(stderr=True, soft_wrap=True) if name == "dry-run" else console
@@ -109,6 +116,27 @@ def run(args, console: Console) -> int:
             f.close()
     status.print(_summary(events), markup=False, highlight=False)
     return 0
+
+
+def source_of(profile: dict, given: str | None, path: str) -> str:
+    """The run's source: --source, else the one the profile's [[sensors]] name (a ``hid:`` URL
+    gets the entry's id as its sensor id)."""
+    from hmi.errors import HmiError
+
+    if given:
+        return given
+    named = {(s["source"], s["id"]) for s in profile["sensors"] if s["source"]}
+    urls = {url for url, _ in named}
+    if not urls:
+        raise HmiError(f"{path} names no source in [[sensors]]: give --source URL (hmi devices "
+                       "lists what is connected), or set source in the profile")
+    if len(urls) > 1:
+        raise HmiError(f"{path} names {len(urls)} sources ({', '.join(sorted(urls))}); one run "
+                       "reads one source for now: give --source URL")
+    url, sid = next(iter(named))
+    if url.startswith("hid:") and "sensor=" not in url:
+        url += ("&" if "?" in url else "?") + f"sensor={sid}"
+    return url
 
 
 def _summary(events) -> str:

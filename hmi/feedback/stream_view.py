@@ -92,13 +92,13 @@ class StreamMonitor:
     def caption(self, counters: StreamCounters) -> str:
         return (f"link {self.link} - {counters.bytes_in} bytes in, {counters.bytes_discarded} "
                 f"discarded, {counters.frames_corrupt} damaged frames rejected - "
-                f"{len(counters.sensors)} WISPs at {SAMPLE_RATE_HZ:.0f} Hz expected")
+                f"{len(counters.sensors)} {_what(counters)} at {SAMPLE_RATE_HZ:.0f} Hz expected")
 
     def totals(self, counters: StreamCounters) -> str:
         """The whole session in one line (the end of a record or a replay): samples and
         packets, without the moving rates."""
         ok, lost, corrupt = _packets(counters)
-        return (f"{self.samples_seen} samples from {len(counters.sensors)} WISPs; packets ok {ok}, "
+        return (f"{self.samples_seen} samples from {len(counters.sensors)} {_what(counters)}; packets ok {ok}, "
                 f"lost {lost}, corrupt {corrupt}; {self.gaps_seen} gaps; bytes discarded "
                 f"{counters.bytes_discarded}")
 
@@ -106,7 +106,7 @@ class StreamMonitor:
         rows = self.rows(counters, now_s)
         ok, lost, corrupt = _packets(counters)
         rate = sum(r.rate_hz for r in rows)
-        return (f"{len(rows)} WISPs, {rate:.0f} samples/s, packets ok {ok}, lost {lost}, "
+        return (f"{len(rows)} {_what(counters)}, {rate:.0f} samples/s, packets ok {ok}, lost {lost}, "
                 f"corrupt {corrupt}, bytes discarded {counters.bytes_discarded}, "
                 f"link {self.link}")
 
@@ -116,3 +116,8 @@ def _packets(counters: StreamCounters) -> tuple[int, int, int]:
     sensors = counters.sensors.values()
     return (sum(c.packets_ok for c in sensors), sum(c.packets_lost for c in sensors),
             sum(c.packets_corrupt for c in sensors))
+
+
+def _what(counters: StreamCounters) -> str:
+    """WISPs (they have a radio channel), else sensors (a game controller)."""
+    return "WISPs" if all(c.channel >= 0 for c in counters.sensors.values()) else "sensors"

@@ -99,8 +99,9 @@ def load_calibrated(path: str, cal_path: str | None, sensor: int | None):
     if cal_path is None:
         raise HmiError(f"{path} has no calibrated columns ({', '.join((*acc, *gyro))}): give "
                        "--cal CAL.json to calibrate its raw counts, or run hmi calibrate apply")
-    rec = read_recording(path, sensor)
-    arrays, _ = calibrate_recording(cf.load(cal_path), rec)
+    cal = cf.load(cal_path)
+    rec = read_recording(path, sensor, cal.count_format)
+    arrays, _ = calibrate_recording(cal, rec)
     if "accelerometer" not in arrays or "gyroscope" not in arrays:
         raise HmiError(f"{cal_path} lacks the accelerometer or gyroscope calibration")
     return rec.t_s, arrays["accelerometer"], arrays["gyroscope"], arrays.get("magnetometer"), True

@@ -41,7 +41,7 @@ def calibrate_noise(rec_path: str, cal_path: str, out: str, *, sensor: int | Non
     """``hmi calibrate noise``: the noise of a still recording, stored with its settings."""
     cal = start_file(out, cal_path, [rec_path], storing)
     acc = cal.require("accelerometer", cal_path, "hmi calibrate accel")
-    rec = read_recording(rec_path, sensor)
+    rec = read_recording(rec_path, sensor, cal.count_format)
     claim_sensor(cal, rec, cal_path, rec_path)
     if not (rec.has("acc") and rec.has("gyro")):
         raise CalibrationError(f"{rec_path} lacks the accelerometer or gyroscope columns")

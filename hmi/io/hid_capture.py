@@ -7,13 +7,14 @@ Bluetooth reports that fail their CRC are counted and dropped, never passed on."
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from hmi.errors import SourceError
 from hmi.io import hid_reports
 from hmi.io.devices import DEVICE_KINDS
+from hmi.io.hid_decoder import HidDecoder
 
 MAGIC = "# device="
 
@@ -30,10 +31,13 @@ class HidCapture:
     """(n, 6) int: accelerometer x, y, z, gyroscope x, y, z as the device sends them."""
     acc_mps2: np.ndarray
     gyro_dps: np.ndarray
-    battery_level: np.ndarray
+    battery_percent: np.ndarray
+    """(n,) charge in percent; NaN while on power."""
     calibration: hid_reports.Calibration
     crc_failures: int
     other_reports: int
+    blocks: list = field(default_factory=list)
+    """The same samples as the decoder hands the pipeline (:class:`SampleBlock` s)."""
 
 
 def is_capture(path: str) -> bool:
@@ -45,21 +49,7 @@ def is_capture(path: str) -> bool:
         return False
 
 
-def _unwrap(stamps: list[int], host: np.ndarray, bits: int, step_s: float) -> np.ndarray:
-    """Device time from a wrapping counter; across a gap longer than half its period the host
-    clock says how many times it wrapped."""
-    period = (1 << bits) * step_s
-    out = np.zeros(len(stamps))
-    for i in range(1, len(stamps)):
-        d = ((stamps[i] - stamps[i - 1]) % (1 << bits)) * step_s
-        gap = host[i] - host[i - 1]
-        if gap > period / 2:
-            d += round((gap - d) / period) * period
-        out[i] = out[i - 1] + d
-    return out
-
-
-def read_capture(path: str) -> HidCapture:
+def read_capture(path: str, sensor_id: int = 1) -> HidCapture:
     """A text HID capture, decoded; a malformed one is refused with the line that is wrong."""
     try:
         with open(path, encoding="ascii") as f:
@@ -71,10 +61,10 @@ def read_capture(path: str) -> HidCapture:
     kind = lines[0][len(MAGIC):].strip()
     if kind not in DEVICE_KINDS:
         raise SourceError(f"{path}: unknown device {kind!r}: one of {', '.join(DEVICE_KINDS)}")
-    switch = kind in hid_reports.SWITCH_KINDS
+    decoder = HidDecoder(kind, sensor_id)
     features: dict[int, bytes] = {}
     spi: dict[int, bytes] = {}
-    host, readings, crc_failures, other = [], [], 0, 0
+    blocks = []
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
@@ -95,39 +85,25 @@ def read_capture(path: str) -> HidCapture:
             raise SourceError(f"{path}:{number}: not 'HOST_T_S,HEX' (or a # feature= / # spi= "
                               f"line): {line[:60]!r}") from None
         try:
-            if switch:
-                frames = hid_reports.parse_switch(report)
-            else:
-                one = hid_reports.parse(kind, report)
-                frames = None if one is None else [one]
+            decoder.feed(report, t, strict=True)
         except ValueError as exc:
-            if "CRC" in str(exc):
-                crc_failures += 1
-                continue
             raise SourceError(f"{path}:{number}: {exc}") from None
-        if frames is None:
-            other += 1
-            continue
-        # a Switch report's three frames are 5 ms apart, the last one the newest
-        step = hid_reports.SWITCH_FRAME_S
-        host += [t - (len(frames) - 1 - k) * step for k in range(len(frames))]
-        readings += frames
-    if not readings:
+        if number % 8 == 0:  # small blocks, as a live controller gives them
+            blocks += decoder.take().blocks
+    blocks += decoder.take().blocks
+    if not blocks:
         raise SourceError(f"{path} holds no {kind} input report with motion data")
-    host_t = np.array(host)
-    if switch:
+    if decoder.switch:
         cal = hid_reports.switch_calibration(spi)
-        t_s = host_t - host_t[0]  # no device clock to trust: the host's
     else:
         cal = hid_reports.calibration(kind, features.get(hid_reports.CALIBRATION_FEATURE[kind]))
-        layout = hid_reports.LAYOUTS[kind]
-        t_s = _unwrap([r.timestamp for r in readings], host_t, 8 * layout.timestamp_bytes,
-                      layout.timestamp_s)
-    gyro = np.array([r.gyro for r in readings], dtype=float)
-    acc = np.array([r.accel for r in readings], dtype=float)
-    return HidCapture(kind, t_s, host_t, np.hstack([acc, gyro]).astype(int),
+    counts = np.concatenate([b.counts for b in blocks])
+    acc, gyro = counts[:, 0:3].astype(float), counts[:, 3:6].astype(float)
+    return HidCapture(kind, np.concatenate([b.t_s for b in blocks]),
+                      np.concatenate([b.host_t_s for b in blocks]), counts,
                       (acc - cal.acc_bias) * cal.acc_scale, (gyro - cal.gyro_bias) * cal.gyro_scale,
-                      np.array([r.battery_level for r in readings]), cal, crc_failures, other)
+                      np.concatenate([b.battery_percent for b in blocks]), cal,
+                      decoder.crc_failures, decoder.counters.frames_unknown, blocks)
 
 
 def csv_lines(cap: HidCapture, sensor: int = 1):

@@ -61,6 +61,10 @@ LAYOUTS = {
 }
 SWITCH_KINDS = ("joycon-l", "joycon-r", "procontroller-usb", "procontroller-bt")
 SWITCH_REPORT, SWITCH_FRAMES_AT, SWITCH_FRAME_S = 0x30, (13, 25, 37), 0.005
+SWITCH_LEVELS = (0, 1, 3, 6, 10)
+"""The Switch's five battery states (empty, critical, low, medium, full) on the 0-10 scale of the
+PlayStation controllers: critical is 15 %, low 35 %, medium 65 % (our mapping; the controller
+reports no finer level)."""
 SPI_FACTORY_IMU, SPI_USER_IMU, SPI_USER_MAGIC = 0x6020, 0x8026, b"\xb2\xa1"
 CALIBRATION_FEATURE = {"dualshock4-usb": 0x02, "dualshock4-bt": 0x05, "dualsense-usb": 0x05,
                        "dualsense-bt": 0x05}
@@ -81,6 +85,14 @@ class Reading:
     accel: tuple[int, int, int]
     battery_level: int
     """0-10 (tenths of full); the DualShock 4 reports 11 while charging and full."""
+    on_power: bool = False
+    """On a cable or charging: no low-battery warning then."""
+
+    @property
+    def battery_percent(self) -> float:
+        """The charge in percent (the kernel drivers' level x 10 + 5, at most 100), NaN while
+        on power (docs/sensors.md: the low-battery safety)."""
+        return float("nan") if self.on_power else float(min(self.battery_level * 10 + 5, 100))
 
 
 def parse(kind: str, report: bytes) -> Reading | None:
@@ -96,7 +108,12 @@ def parse(kind: str, report: bytes) -> Reading | None:
     values = struct.unpack_from("<6h", report, layout.common)
     fmt = "<H" if layout.timestamp_bytes == 2 else "<I"
     stamp = struct.unpack_from(fmt, report, layout.timestamp)[0]
-    return Reading(stamp, values[:3], values[3:], report[layout.status] & 0x0F)
+    status = report[layout.status]
+    if layout.timestamp_bytes == 2:  # DualShock 4: bit 4 the cable
+        on_power = bool(status & 0x10)
+    else:  # DualSense: the high nibble 0 while discharging, else charging or full
+        on_power = bool(status >> 4)
+    return Reading(stamp, values[:3], values[3:], status & 0x0F, on_power)
 
 
 @dataclass(frozen=True)
@@ -159,11 +176,12 @@ def parse_switch(report: bytes) -> list[Reading] | None:
         return None
     if len(report) < 49:
         raise ValueError(f"a Switch report 0x30 has 49 bytes or more, not {len(report)}")
-    battery = (report[2] >> 4) >> 1  # 0 empty .. 4 full (the low bit of the nibble: charging)
+    nibble = report[2] >> 4
+    battery, charging = nibble >> 1, bool(nibble & 1)  # 0 empty, 1 critical .. 4 full
     frames = []
     for at in SWITCH_FRAMES_AT:
         v = struct.unpack_from("<6h", report, at)
-        frames.append(Reading(0, v[3:], v[:3], int(round(battery * 2.5))))
+        frames.append(Reading(0, v[3:], v[:3], SWITCH_LEVELS[min(battery, 4)], charging))
     return frames
 
 

@@ -5,7 +5,8 @@ Format (docs/recording-log.md): the 8-byte magic ``WISPLOG1``, then records, eac
     b"WR" | type u8 | 0 u8 | length u32 | crc32 u32 of the payload | payload
 
 little-endian. Types: 1 metadata (JSON), 2 samples of one sensor, 3 gap, 4 link event
-(JSON), 5 counters (JSON). The writer hands the kernel a batch of records at least every
+(JSON), 5 counters (JSON), 6 one raw input report of a device (a game controller's HID
+report, decoded again on replay). The writer hands the kernel a batch of records at least every
 ``flush_every_s`` and fsyncs it, so a crash (or a power cut) loses at most that much; a
 reader takes every intact record and skips a torn or damaged one.
 """
@@ -24,14 +25,15 @@ import numpy as np
 from hmi import __version__
 from hmi.errors import RecordingError
 from hmi.io.protocol import CHANNELS, N_CHANNELS, SAMPLE_RATE_HZ
-from hmi.io.samples import Gap, LinkEvent, SampleBlock, StreamBatch, StreamCounters
+from hmi.io.samples import Gap, LinkEvent, RawReport, SampleBlock, StreamBatch, StreamCounters
 
 MAGIC = b"WISPLOG1"
 MARKER = b"WR"
 _HEAD = struct.Struct("<2sBBII")
 _SAMPLES_HEAD = struct.Struct("<BxxxI")
 _GAP = struct.Struct("<BxxxIqqd")
-META, SAMPLES, GAP, LINK, COUNTERS = 1, 2, 3, 4, 5
+_REPORT_HEAD = struct.Struct("<Bxxxd")
+META, SAMPLES, GAP, LINK, COUNTERS, REPORT = 1, 2, 3, 4, 5, 6
 MAX_RECORD_BYTES = 64 << 20
 
 
@@ -105,7 +107,12 @@ class LogWriter:
         self._write_now(MAGIC + _record(META, _json(meta)))
 
     def write(self, batch: StreamBatch, host_now_s: float, counters: StreamCounters | None = None):
-        for block in batch.blocks:
+        # a device's raw reports are what it sent: logged instead of the samples decoded from
+        # them, so that a replay decodes them again exactly
+        for report in batch.reports:
+            self._pending.append(_record(REPORT, _REPORT_HEAD.pack(report.sensor_id, report.host_t_s)
+                                         + report.data))
+        for block in batch.blocks if not batch.reports else ():
             self._pending.append(_record(SAMPLES, encode_samples(block)))
         for gap in batch.gaps:
             self._pending.append(_record(GAP, _GAP.pack(
@@ -165,6 +172,8 @@ class LogContents:
     gaps: list[Gap] = field(default_factory=list)
     links: list[LinkEvent] = field(default_factory=list)
     counters: list[dict] = field(default_factory=list)
+    reports: list[RawReport] = field(default_factory=list)
+    """A device's raw input reports (the ``devices`` of the metadata say which device)."""
     damaged_bytes: int = 0
 
     def sensor_ids(self) -> list[int]:
@@ -199,6 +208,40 @@ def is_log(path: str) -> bool:
             return f.read(len(MAGIC)) == MAGIC
     except OSError:
         return False
+
+
+_REPORTS_PER_BLOCK = 8
+"""A replayed device's samples come in blocks of this many reports (32 ms of a PlayStation
+controller), each at its first report's host time."""
+
+
+def _decode_reports(contents: LogContents, path: str) -> None:
+    """A device's logged reports through its decoder, into the log's blocks and gaps."""
+    from hmi.io.hid_decoder import HidDecoder
+
+    devices = contents.meta.get("devices") or {}
+    decoders: dict[int, HidDecoder] = {}
+    fed: dict[int, int] = {}
+    for report in contents.reports:
+        sid = report.sensor_id
+        if sid not in decoders:
+            kind = (devices.get(str(sid)) or {}).get("kind")
+            try:
+                decoders[sid] = HidDecoder(kind, sid)
+            except ValueError:
+                raise RecordingError(f"{path} holds reports of sensor {sid} but does not say which "
+                                     "device sent them: it was written by another program") from None
+            fed[sid] = 0
+        decoders[sid].feed(report.data, report.host_t_s)
+        fed[sid] += 1
+        if fed[sid] % _REPORTS_PER_BLOCK == 0:
+            batch = decoders[sid].take()
+            contents.blocks.extend(batch.blocks)
+            contents.gaps.extend(batch.gaps)
+    for decoder in decoders.values():
+        batch = decoder.take()
+        contents.blocks.extend(batch.blocks)
+        contents.gaps.extend(batch.gaps)
 
 
 def iter_records(data: bytes) -> Iterator[tuple[int, bytes] | int]:
@@ -254,11 +297,17 @@ def read_log(path: str) -> LogContents:
                 contents.links.append(LinkEvent(**json.loads(payload)))
             elif kind == COUNTERS:
                 contents.counters.append(json.loads(payload))
+            elif kind == REPORT:
+                sid, host = _REPORT_HEAD.unpack_from(payload)
+                contents.reports.append(RawReport(sid, host, bytes(payload[_REPORT_HEAD.size:])))
         except (ValueError, TypeError, struct.error):
             contents.damaged_bytes += len(payload) + _HEAD.size
+    if contents.reports:
+        _decode_reports(contents, path)
     # gaps are stored by sample index; in seconds they are on the blocks' time base
-    first = next((b for b in contents.blocks if len(b)), None)
+    first = next((b for b in contents.blocks if len(b) and b.clock == "wisp-network"), None)
     origin = int(first.sample_index[0]) - round(float(first.t_s[0]) * SAMPLE_RATE_HZ) if first else 0
     contents.gaps = [Gap(sid, index, n, corrupt, host, t_s=(index - origin) / SAMPLE_RATE_HZ,
-                         duration_s=n / SAMPLE_RATE_HZ) for sid, index, n, corrupt, host in raw_gaps]
+                         duration_s=n / SAMPLE_RATE_HZ) for sid, index, n, corrupt, host in raw_gaps
+                     ] + contents.gaps
     return contents

@@ -40,12 +40,16 @@ class SampleBlock:
     rate_hz: float = SAMPLE_RATE_HZ
     """The sensor's nominal sample rate on its clock, Hz (``t_s`` has the actual times)."""
     clock: str = "wisp-network"
-    """Whose clock ``sample_index`` and ``t_s`` count on (a device kind's own, after issue 12)."""
+    """Whose clock ``sample_index`` and ``t_s`` count on: the WISP network's, or a device kind's
+    own (``dualsense-usb``, ...)."""
+    battery_percent: np.ndarray | None = None
+    """(n,) float32 charge in percent for a device that reports a level, not volts (a game
+    controller, a phone); NaN while it is on power. None for a WISP (``battery_v``)."""
 
     def __post_init__(self) -> None:
         n = len(self.sample_index)
-        for name in ("t_s", "host_t_s", "battery_v", "flags"):
-            if getattr(self, name).shape != (n,):
+        for name in ("t_s", "host_t_s", "battery_v", "flags", "battery_percent"):
+            if getattr(self, name) is not None and getattr(self, name).shape != (n,):
                 raise ValueError(f"SampleBlock.{name} must have shape ({n},)")
         if self.channels not in (CHANNELS, SIX_AXES):
             raise ValueError(f"SampleBlock.channels must be {CHANNELS} or {SIX_AXES}")
@@ -109,6 +113,16 @@ class LinkEvent:
     detail: str = ""
 
 
+@dataclass(frozen=True)
+class RawReport:
+    """One input report exactly as a device sent it (a game controller's HID report), kept so
+    that a log replays through the same decoder."""
+
+    sensor_id: int
+    host_t_s: float
+    data: bytes
+
+
 @dataclass
 class SensorCounters:
     """Per-sensor packet accounting: ok + lost + corrupt = packets sent between the first
@@ -121,6 +135,7 @@ class SensorCounters:
     channel: int = -1
     slot: int = -1
     battery_v: float = float("nan")
+    battery_percent: float = float("nan")
     last_host_t_s: float = float("nan")
 
 
@@ -151,9 +166,11 @@ class StreamBatch:
     blocks: tuple[SampleBlock, ...] = ()
     gaps: tuple[Gap, ...] = ()
     links: tuple[LinkEvent, ...] = ()
+    reports: tuple[RawReport, ...] = ()
+    """The raw reports the blocks were decoded from, where the source has them (HID)."""
 
     def __bool__(self) -> bool:
-        return bool(self.blocks or self.gaps or self.links)
+        return bool(self.blocks or self.gaps or self.links or self.reports)
 
     @property
     def n_samples(self) -> int:

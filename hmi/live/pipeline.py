@@ -8,7 +8,8 @@ concurrency is the reader's worker at the input edge. Within a block, pointer sa
 gesture events are taken in stream-time order, so a replay of a recording gives exactly
 the actions the live run gave. Watchdogs: a sensor that the profile uses sends nothing for
 ``dropout_s`` (host time, :meth:`tick`) or its stream has a gap that long (stream time):
-everything held is released. A battery below ``low_battery_v``: released and paused.
+everything held is released. A battery below ``low_battery_v`` (or, for a device that reports a level,
+``low_battery_percent``): released and paused.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class PipelineSettings:
     sensors: tuple[int, ...]
     dropout_s: float = SAFETY.dropout_release_ms / 1000.0
     low_battery_v: float = SAFETY.low_battery_v
+    low_battery_percent: float = SAFETY.low_battery_percent
     freeze_during_gestures: bool = POINTER.freeze_during_gestures
     freeze: FreezeSettings = FreezeSettings()
     background_s: float = 0.25
@@ -114,14 +116,20 @@ class LivePipeline:
             self._block(join_blocks(waiting, block.sensor_id) if len(waiting) > 1 else block)
 
     def _battery(self, block) -> None:
-        below = block.battery_v < self.settings.low_battery_v
-        if below.any() and not self._low_battery and block.sensor_id in self.watched:
+        if self._low_battery or block.sensor_id not in self.watched:
+            return
+        if block.battery_percent is not None:  # a device that reports a level (NaN: on power)
+            below = block.battery_percent < self.settings.low_battery_percent
+            level = f"{float(np.nanmin(block.battery_percent[below])):.0f} %" if below.any() else ""
+        else:
+            below = block.battery_v < self.settings.low_battery_v
+            level = f"{float(np.min(block.battery_v)):.2f} V"
+        if below.any():
             self._low_battery = True
             t = float(block.t_s[int(np.argmax(below))])
             # released first, so that the event stream gives the reason (not just "paused")
             self.engine.release_all(f"low battery on sensor {block.sensor_id}", t)
-            self.engine.pause(t, f"low battery on sensor {block.sensor_id} "
-                              f"({float(np.min(block.battery_v)):.2f} V): charge it")
+            self.engine.pause(t, f"low battery on sensor {block.sensor_id} ({level}): charge it")
 
     def _block(self, block) -> None:
         cal = self.calibrator.process(block)

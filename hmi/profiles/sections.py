@@ -50,8 +50,10 @@ class TopLevel:
 class SensorEntry:
     """One ``[[sensors]]`` table: a sensor the user wears."""
 
-    id: int = setting(low=0, high=254, help="the WISP's sensor id")
+    id: int = setting(low=0, high=254, help="the sensor's id (a WISP's own; any for a controller)")
     site: str = setting(choices=SITES, help="where it is worn")
+    source: str = setting("", help="its source URL (hid:dualsense-usb, ...; docs/sensors.md); "
+                          "empty: hmi run --source")
     calibration: str = setting("", help="calibration file, relative to the user's folder")
     use_magnetometer: bool = setting(False, help="heading from the magnetometer")
 
@@ -160,6 +162,8 @@ class SafetySection:
                                         help="a sensor silent this long releases everything")
     low_battery_v: float = setting(3.45, low=3.0, high=4.2, unit="V",
                                    help="below this battery voltage: release and pause")
+    low_battery_percent: float = setting(10.0, low=5.0, high=50.0, unit="%",
+                                         help="a controller or phone below this charge: release and pause")
     start_paused: bool = setting(True, help="paused until the neutral pose is captured")
     risky_keys: list = setting(["enter", "delete", "alt+f4"],
                                help="keys that need the confirming gesture")

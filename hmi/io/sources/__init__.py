@@ -4,6 +4,7 @@
 - a device path or any pyserial URL (``/dev/ttyUSB0``, ``COM3``, ``socket://host:port``,
   ``rfc2217://``, ``loop://``): the base station, read live (scheme_serial);
 - ``replay:FILE``: a recording log or a byte capture played back (scheme_replay);
+- ``hid:[KIND | VID:PID][?serial=S&sensor=N]``: a game controller through hidapi (scheme_hid);
 - more schemes from the caller: ``source_for_url(url, schemes={"sim": factory})``. The
   composition root (``hmi.app.sources``) adds ``sim:``, the simulator in-process, so that
   this package never imports the simulator (and nothing here needs a pseudo-terminal).
@@ -68,6 +69,10 @@ def source_for_url(url: str, *, realtime: bool = True,
         from hmi.io.sources.scheme_replay import ReplaySource
 
         return ReplaySource(url[len("replay:"):], realtime=realtime, clock=clock)
+    if url.startswith("hid:"):
+        from hmi.io.sources.scheme_hid import HidSource
+
+        return HidSource(url, clock=clock)
     scheme = url.split(":", 1)[0] if ":" in url else ""
     if schemes and scheme in schemes:
         return schemes[scheme](url, realtime=realtime, clock=clock)

@@ -8,6 +8,7 @@ import time
 from collections.abc import Callable
 
 from hmi.errors import SourceError
+from hmi.io import hid_capture
 from hmi.io.decoder import StreamDecoder
 from hmi.io.recording import is_log, read_log
 from hmi.io.samples import SampleBlock, SensorCounters, StreamBatch, StreamCounters
@@ -41,6 +42,10 @@ class ReplaySource:
         self._log_counters: StreamCounters | None = None
         self.damaged_bytes = 0
         self._newest_t_s = 0.0
+        self._opened = False
+        self.devices: dict = {}
+        """The devices the log names by sensor id (a game controller's kind, serial and
+        calibration, as when it was live); empty for WISPs and byte captures."""
 
     @property
     def counters(self) -> StreamCounters:
@@ -57,12 +62,17 @@ class ReplaySource:
         return self._next >= len(self._items)
 
     def open(self) -> None:
+        """Read the file; a second call does nothing."""
+        if self._opened:
+            return
         if not os.path.isfile(self.path):
             raise SourceError(f"no file at {self.path}: give a log from `hmi record` or a "
                               "capture from `hmi simulate --out`")
         self._pacer = Pacer(self._clock, self._realtime)
         if is_log(self.path):
             self._open_log()
+        elif hid_capture.is_capture(self.path):
+            self._open_hid_capture()
         else:
             try:
                 with open(self.path, "rb") as f:
@@ -78,17 +88,37 @@ class ReplaySource:
                                   "capture of the base station; give a log from `hmi record` or "
                                   "a capture from `hmi simulate --out`")
             self._capture = capture
+        self._opened = True
 
     def _open_log(self) -> None:
         log = read_log(self.path)
         self.damaged_bytes = log.damaged_bytes
-        items = [(float(b.host_t_s[0]), "block", b) for b in log.blocks if len(b)]
-        items += [(g.host_t_s, "gap", g) for g in log.gaps]
-        items += [(link.host_t_s, "link", link) for link in log.links]
+        self._set_items(log.blocks, log.gaps, log.links)
+        self._log_counters = _counters_from(log.counters)
+        if log.reports:
+            from hmi.io.hid_link import device_from_meta
+
+            self.devices = {int(sid): device_from_meta(meta)
+                            for sid, meta in (log.meta.get("devices") or {}).items()}
+
+    def _open_hid_capture(self) -> None:
+        """A text HID capture of a game controller (docs/sensors.md), decoded as it was read."""
+        from hmi.io.hid_link import DeviceInfo
+
+        cap = hid_capture.read_capture(self.path)
+        self._set_items(cap.blocks, [], [])
+        self.devices = {1: DeviceInfo(cap.kind, "", cap.kind, cap.calibration, {})}
+        counters = StreamCounters(frames_corrupt=cap.crc_failures, frames_unknown=cap.other_reports)
+        counters.sensors[1] = SensorCounters(packets_ok=len(cap.t_s), packets_corrupt=cap.crc_failures)
+        self._log_counters = counters
+
+    def _set_items(self, blocks, gaps, links) -> None:
+        items = [(float(b.host_t_s[0]), "block", b) for b in blocks if len(b)]
+        items += [(g.host_t_s, "gap", g) for g in gaps]
+        items += [(link.host_t_s, "link", link) for link in links]
         items.sort(key=lambda item: item[0])
         self._items = items
         self._host0 = items[0][0] if items else 0.0
-        self._log_counters = _counters_from(log.counters)
 
     def poll(self, timeout_s: float) -> StreamBatch:
         if self._capture is not None:
