@@ -78,3 +78,18 @@ def test_counts_that_do_not_fit_are_refused_with_what_to_give(tmp_path, capsys):
     assert main(["calibrate", "accel", str(rec), "--out", str(cal), "--signed"]) == 2
     assert "--signed goes with --bits" in capsys.readouterr().err
     assert not cal.exists()
+
+
+def test_quality_limits_grow_with_a_noisier_sensor_s_measured_noise():
+    from hmi.calibration.quality import check_quality
+    from hmi.errors import CalibrationError
+
+    check_quality("accelerometer", 0.04, accept_poor_fit=False)  # within the paper's 0.05
+    with pytest.raises(CalibrationError, match="past its limit 0.05 m/s"):
+        check_quality("accelerometer", 0.08, accept_poor_fit=False)
+    phone = {"acc_white_mps2": 0.048, "gyro_white_dps": 0.1}  # 3x a WISP's accelerometer noise
+    check_quality("accelerometer", 0.08, accept_poor_fit=False, noise=phone)
+    with pytest.raises(CalibrationError, match=r"past its limit 0.15 m/s\^2 \(x3 for this sensor's noise\)"):
+        check_quality("accelerometer", 0.2, accept_poor_fit=False, noise=phone)
+    with pytest.raises(CalibrationError, match="past its limit 5 deg/s"):  # quieter: never tighter
+        check_quality("gyroscope", 6.0, accept_poor_fit=False, noise=phone)

@@ -201,3 +201,71 @@ def test_a_controller_low_on_battery_releases_and_pauses(tmp_path, monkeypatch, 
                  "--events", str(events)]) == 0
     text = events.read_text()
     assert "low battery on sensor 1 (5 %): charge it" in text
+
+
+def test_an_unplugged_controller_releases_a_held_drag_within_250_ms(tmp_path, monkeypatch):
+    """The demo user nods (a drag starts); then the controller is unplugged: on the host clock the
+    button comes up 200-250 ms after the last report (the profile's dropout_release_ms)."""
+    import io
+    import os
+
+    from hmi import bundled
+    from hmi.app import live_session
+    from hmi.feedback.events import EventStream
+    from hmi.output.dry_run import DryRunOutput
+    from hmi.profiles import schema
+    from hmi.simulator.head_user import demo_session
+
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    head = open(os.path.join(bundled.profiles_folder(), "head-mouse.toml"), encoding="utf-8").read()
+    profile = tmp_path / "drag.toml"
+    profile.write_text(head.replace('gesture = "nod"\naction = "click"', 'gesture = "nod"\naction = "drag_toggle"'))
+    motion, _ = demo_session(1)
+    c, clock = controller("dualsense-usb", motion)
+    source = HidSource("hid:dualsense-usb", api=SimulatedHidApi([c]), clock=clock, sleep=clock.sleep)
+    source.open()
+    presses = []
+
+    class Backend(DryRunOutput):
+        def button(self, button, down, t_s):
+            super().button(button, down, t_s)
+            presses.append((clock.t, button, down))
+
+    built = live_session.build(schema.load(str(profile)), user="d", backend=Backend(io.StringIO()),
+                               events=EventStream(), clock=clock, devices=source.devices)
+    pipeline = built.pipeline
+    last_data = None
+    while not (presses and presses[-1][2]):
+        assert clock.t < 1020, "the drag never started"
+        batch = source.poll(0.02)
+        if batch.blocks:
+            last_data = clock.t
+        pipeline.process(batch)
+        pipeline.tick()
+    c.unplug()
+    while len(presses) < 2:
+        assert clock.t - last_data < 1.0, "the button was never released"
+        pipeline.process(source.poll(0.01))
+        pipeline.tick()
+    (_, b, down), (t_up, b2, up) = presses[:2]
+    assert (b, down, b2, up) == ("left", True, "left", False)
+    assert 0.2 <= t_up - last_data <= 0.25, t_up - last_data
+    assert not built.output.held
+
+
+def test_the_gyroscope_saturates_at_each_sensor_s_own_range():
+    """The fusion flags saturation at 97 % of the range: a WISP's 500 deg/s, a controller's
+    counts (16-bit about its bias at its factory scale: about 2000 deg/s), a phone's 2000."""
+    from hmi.calibration.device_calibration import from_device
+    from hmi.fusion.noise_settings import for_sensor
+    from hmi.io.phone import phone_calibration
+    from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
+
+    c, clock = controller("dualsense-usb")
+    source = HidSource("hid:dualsense-usb", api=SimulatedHidApi([c]), clock=clock)
+    source.open()
+    pad = from_device("dualsense-usb", "x", source.info.calibration, 1)
+    assert for_sensor(pad).fusion.saturation_dps == pytest.approx(0.97 * 2000, rel=0.05)
+    phone = from_device("phone-udp-ids", "", phone_calibration("phone"), 1)
+    assert for_sensor(phone).fusion.saturation_dps == pytest.approx(0.97 * 2000)
+    assert for_sensor(calibrate_simulated_wisp(1, 1)).fusion.saturation_dps == pytest.approx(0.97 * 500)

@@ -168,8 +168,10 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
         raise _no_samples(result, sensor)
     t = np.concatenate([b.t_s for b in got])
     recorded = complete_slots(slots, t[-1] - t[0])
+    from hmi.fusion.noise_settings import gyro_range_dps
+
     cuts = cut_session(recorded, t - t[0], np.concatenate([b.acc_mps2 for b in got]),
-                       np.concatenate([b.gyro_dps for b in got]))
+                       np.concatenate([b.gyro_dps for b in got]), 0.97 * gyro_range_dps(calibration))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     kept, dropped = [], []
     for cut in cuts:
@@ -210,6 +212,26 @@ def session_source_and_calibration(*, source_url: str | None, cal_path: str | No
 
         calibration = cf.load(cal_path) if cal_path else calibrate_simulated_wisp(seed, sensor)
         return simulated(), calibration
-    if not source_url or not cal_path:
+    if not source_url:
         raise HmiError("give --source URL and --cal CAL.json (or --simulate)")
-    return open_source(source_url), cf.load(cal_path)
+    source = open_source(source_url)
+    if cal_path:
+        calibration = cf.load(cal_path)
+        device = getattr(source, "devices", None) is not None
+        if device:
+            source.open()
+            info = source.devices.get(sensor)
+            if info is not None:
+                cf.check_device(calibration, cal_path, info.kind, info.serial)
+        return source, calibration
+    if getattr(source, "devices", None) is None:
+        raise HmiError("give --cal CAL.json: this source's sensors do not calibrate themselves")
+    source.open()  # a controller, a phone, a board: its own calibration
+    info = source.devices.get(sensor)
+    if info is None:
+        source.close()
+        raise HmiError(f"the source's sensor is {', '.join(map(str, source.devices)) or 'none'}, not "
+                       f"{sensor}: give --sensor with its id")
+    from hmi.calibration.device_calibration import from_device
+
+    return source, from_device(info.kind, info.serial, info.calibration, sensor)

@@ -206,11 +206,13 @@ def save(path: str, cal: WispCalibration, section: str, new: SensorCalibration, 
     """Store ``new`` as ``section`` of ``cal`` and write it to ``path`` (other sections kept),
     atomically; the previous version of the file is kept as ``PATH.bak``.
 
-    A fit past its procedure's quality limit (:mod:`hmi.calibration.quality`) is refused
-    unless ``accept_poor_fit``. The section ``cal`` already holds (the file being extended) is
-    kept when it has a lower residual, or was made by another method (whose residual does not
-    compare), unless ``keep_worse``: a worse fit never replaces a better one by accident."""
-    check_quality(section, new.residual_rms, accept_poor_fit=accept_poor_fit)
+    A fit past its procedure's quality limit (:mod:`hmi.calibration.quality`, scaled for a
+    sensor noisier than a WISP by the noise the file holds) is refused unless
+    ``accept_poor_fit``. The section ``cal`` already holds (the file being extended) is kept
+    when it has a lower residual, or was made by another method (whose residual does not
+    compare), unless ``keep_worse``: a worse fit never replaces a better one by accident. A
+    section the device itself gave (its factory calibration) is the start, never a rival."""
+    check_quality(section, new.residual_rms, accept_poor_fit=accept_poor_fit, noise=cal.noise)
     existing = cal.get(section)
     if existing is not None and existing.model == FACTORY_MODEL:
         existing = None  # the device's own calibration is where a fit starts, not a rival

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from hmi.calibration import calibration_file as cf
+from hmi.io.counts import HID_COUNTS
 
 
 def from_device(kind: str, serial: str, calibration, sensor_id: int) -> cf.WispCalibration:
@@ -23,5 +24,8 @@ def from_device(kind: str, serial: str, calibration, sensor_id: int) -> cf.WispC
             np.asarray(calibration.gyro_bias, float), np.diag(calibration.gyro_scale), "deg/s",
             cf.FACTORY_MODEL, float("nan"), origin),
     }
+    # a controller's and a board's raw counts are signed 16-bit; a phone's values have no counts
+    si = kind.startswith("phone-") or "own SI values" in calibration.source
     return cf.WispCalibration(sensor_id=sensor_id, sections=sections,
+                              counts=None if si else HID_COUNTS.to_dict(),
                               device={"kind": kind, "serial": serial})

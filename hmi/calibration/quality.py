@@ -45,12 +45,31 @@ LIMITS = {
 }
 
 
-def check_quality(section: str, residual_rms: float, *, accept_poor_fit: bool) -> None:
+WISP_NOISE = {"accelerometer": ("acc_white_mps2", 0.016), "gyroscope": ("gyro_white_dps", 0.2)}
+"""The WISP's white noise per sample (docs/simulator.md, measured against real sensors), which
+the limits' headroom was made for: a noisier sensor's limit grows in proportion."""
+
+
+def noise_factor(section: str, noise: dict | None) -> float:
+    """How much noisier than a WISP this sensor measured (at least 1): its limits scale by it."""
+    if not noise or section not in WISP_NOISE:
+        return 1.0
+    key, wisp = WISP_NOISE[section]
+    value = noise.get(key)
+    return max(1.0, float(value) / wisp) if value else 1.0
+
+
+def check_quality(section: str, residual_rms: float, *, accept_poor_fit: bool,
+                  noise: dict | None = None) -> None:
     """Raise a :class:`CalibrationError` that says what usually causes it when the fit is past
-    its section's limit (unless ``accept_poor_fit``)."""
+    its section's limit (unless ``accept_poor_fit``); ``noise``: the sensor's measured noise
+    (the calibration file's), which scales the limit for a sensor noisier than a WISP."""
     limit = LIMITS[section]
-    if residual_rms > limit.residual_limit and not accept_poor_fit:
+    factor = noise_factor(section, noise)
+    allowed = limit.residual_limit * factor
+    scaled = f" (x{factor:.2g} for this sensor's noise)" if factor > 1 else ""
+    if residual_rms > allowed and not accept_poor_fit:
         raise CalibrationError(
             f"the {section} fit's residual {residual_rms:.4g} {limit.unit} is past its limit "
-            f"{limit.residual_limit:g} {limit.unit}, so nothing was stored; usually {limit.usual_causes}: "
+            f"{allowed:.3g} {limit.unit}{scaled}, so nothing was stored; usually {limit.usual_causes}: "
             "check the inputs and record again, or add --accept-poor-fit to store it anyway")

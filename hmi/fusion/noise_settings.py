@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from hmi.calibration.bias_tracker import BiasTrackerSettings, tracker_settings
 from hmi.calibration.noise import NoiseFigures
 from hmi.fusion.orientation import FusionSettings
+from hmi.io import parts
 
 STILL_SIGMAS = 4.0
 LIVE_FUSION = FusionSettings(rest_bias_estimation=False, bias_vertical_forgetting=1.0)
@@ -76,8 +77,28 @@ def defaults(fusion: FusionSettings = LIVE_FUSION, why: str = "the defaults") ->
     return ChainSettings(fusion, BiasTrackerSettings(), why)
 
 
+PHONE_GYRO_RANGE_DPS = 2000.0
+"""A phone's gyroscope range when nothing says (Android's sensors are mostly +-2000 deg/s)."""
+
+
+def gyro_range_dps(calibration) -> float:
+    """How fast the sensor's gyroscope turns before it clips: a WISP's IDG-300 +-500 deg/s; a
+    sensor whose counts the calibration file describes (a controller's, a board's, ``--bits``),
+    the headroom of those counts from its bias at its scale; a phone, +-2000 deg/s."""
+    gyro = calibration.get("gyroscope") if calibration is not None else None
+    if gyro is None or (calibration.counts is None and calibration.device is None):
+        return parts.GYRO_RANGE_DPS
+    if calibration.counts is None:
+        return PHONE_GYRO_RANGE_DPS
+    fmt = calibration.count_format
+    headroom = min(min(fmt.max - b, b - fmt.min) for b in gyro.bias_counts)
+    return float(headroom / gyro.counts_per_unit)
+
+
 def for_sensor(calibration, fusion: FusionSettings = LIVE_FUSION) -> ChainSettings:
-    """The live chain's settings for one sensor: its calibration file's, else the defaults."""
+    """The live chain's settings for one sensor: its calibration file's, else the defaults;
+    the gyroscope's saturation at 97 % of its range (:func:`gyro_range_dps`)."""
+    fusion = dataclasses.replace(fusion, saturation_dps=0.97 * gyro_range_dps(calibration))
     if calibration is not None and calibration.fusion:
         return ChainSettings.from_dict(calibration.fusion, fusion)
     return defaults(fusion, "the defaults (no noise measured for this sensor: hmi calibrate noise)")

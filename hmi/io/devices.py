@@ -9,8 +9,8 @@ Bluetooth comes from hidapi's ``bus_type`` (hidapi 0.13 on), else from the inter
 which hidapi leaves at -1 for Bluetooth devices.
 
 HID devices are listed through ``hidapi`` (the ``hidapi`` wheel bundles its library); serial
-ports through pyserial. Reading the reports of the controllers is not here yet (issue 12):
-the list says so.
+ports through pyserial. Each line says the source URL that reads it (``hid:KIND?serial=...``,
+the port for a base station, ``mcu:PORT`` for a microcontroller board).
 """
 
 from __future__ import annotations
@@ -107,7 +107,9 @@ def hid_devices(enumerate_hid=None, can_open=_can_open) -> list[Device]:
                       "--reload-rules && udevadm trigger', then plug the controller in again")
         product = info.get("product_string") or name
         out.append(Device(
-            kind=name, path=path, description=f"{product} (reading not supported yet: issue 12)",
+            kind=name, path=path,
+            description=f"{product} (--source hid:{name}" + (f"?serial={info['serial_number']}"
+                                                             if info.get("serial_number") else "") + ")",
             offers=offers, readable=readable, advice=advice,
             vendor_product=f"{info['vendor_id']:04x}:{info['product_id']:04x}",
             serial_number=info.get("serial_number") or ""))
@@ -132,8 +134,9 @@ def serial_devices(comports=None, can_open=_can_open) -> list[Device]:
         vp = (f"{port.vid:04x}:{port.pid:04x}" if getattr(port, "vid", None) is not None
               and getattr(port, "pid", None) is not None else "")
         out.append(Device(kind="serial", path=port.device, description=port.description or "",
-                          offers="a WISP base station (hmi monitor --source PATH shows what "
-                          "arrives)", readable=readable, advice=advice, vendor_product=vp,
+                          offers=f"a WISP base station (--source {port.device}), or a "
+                          f"microcontroller IMU (--source mcu:{port.device})", readable=readable,
+                          advice=advice, vendor_product=vp,
                           serial_number=getattr(port, "serial_number", None) or ""))
     return out
 

@@ -11,16 +11,13 @@ a Bluetooth report failing its CRC-32 and a truncated report are counted, never 
 
 from __future__ import annotations
 
-import numpy as np
-
 from hmi.io import hid_reports
-from hmi.io.samples import SIX_AXES, Gap, SampleBlock, SensorCounters, StreamBatch, StreamCounters
+from hmi.io.sample_track import SampleTrack
+from hmi.io.samples import SensorCounters, StreamBatch, StreamCounters
 
 NOMINAL_RATE_HZ = {"switch": 200.0, "playstation": 250.0}
 """Samples a second before the device's own steps are measured: a PlayStation controller sends a
 report every 4 ms over USB; a Switch controller three frames every 15 ms."""
-_GAP_STEPS = 4
-"""A jump of more than this many sample steps is a gap (handed on for the dropout safety)."""
 
 
 class HidDecoder:
@@ -33,17 +30,14 @@ class HidDecoder:
         self.kind = kind
         self.sensor_id = sensor_id
         self.switch = kind in hid_reports.SWITCH_KINDS
-        self.rate_hz = NOMINAL_RATE_HZ["switch" if self.switch else "playstation"]
-        self._step_s = 1.0 / self.rate_hz
         self.counters = StreamCounters()
         self._sensor = self.counters.sensors.setdefault(sensor_id, SensorCounters())
+        self._track = SampleTrack(sensor_id, self._sensor, kind,
+                                  NOMINAL_RATE_HZ["switch" if self.switch else "playstation"])
         self._stamp: int | None = None
         self._host: float | None = None
         self._host0: float | None = None
         self._t_s = 0.0
-        self._index = -1
-        self._rows: list[tuple] = []
-        self._gaps: list[Gap] = []
         self.truncated = 0
         self.crc_failures = 0
 
@@ -91,11 +85,9 @@ class HidDecoder:
                 dt += round((gap - dt) / period) * period
             if dt <= 0:
                 return  # the same report again: nothing new
-            self._advance(dt, host_t_s)
-        else:
-            self._index = 0
+            self._t_s += dt
         self._stamp, self._host = r.timestamp, host_t_s
-        self._rows.append((self._index, self._t_s, host_t_s, (*r.accel, *r.gyro), r.battery_percent))
+        self._track.add(self._t_s, host_t_s, (*r.accel, *r.gyro), r.battery_percent)
 
     def _switch_frames(self, frames: list[hid_reports.Reading], host_t_s: float) -> None:
         step = hid_reports.SWITCH_FRAME_S
@@ -103,42 +95,15 @@ class HidDecoder:
             self._host0 = host_t_s - (len(frames) - 1) * step
         for k, r in enumerate(frames):
             t = host_t_s - (len(frames) - 1 - k) * step - self._host0
-            if self._index >= 0:
-                dt = t - self._t_s
-                if dt < step / 2:  # a report early on a busy host: keep the frames in order
-                    t, dt = self._t_s + step, step
-                self._advance(dt, host_t_s)
-            else:
-                self._index = 0
-            self._t_s = t
-            self._rows.append((self._index, t, host_t_s, (*r.accel, *r.gyro), r.battery_percent))
+            last = self._track.t_s
+            if last is not None and t - last < step / 2:  # early on a busy host: keep the order
+                t = last + step
+            self._track.add(t, host_t_s, (*r.accel, *r.gyro), r.battery_percent)
 
-    def _advance(self, dt: float, host_t_s: float) -> None:
-        """The next sample ``dt`` after the last: lost reports counted, a long jump a Gap."""
-        steps = max(1, int(round(dt / self._step_s)))
-        if steps > 1:
-            self._sensor.packets_lost += steps - 1
-            if steps > _GAP_STEPS:
-                self._gaps.append(Gap(self.sensor_id, self._index + 1, steps - 1, 0, host_t_s,
-                                      t_s=self._t_s + self._step_s, duration_s=dt - self._step_s))
-        elif self._sensor.packets_ok > 8:  # follow the device's real pace (a slow average)
-            self._step_s += 0.02 * (dt - self._step_s)
-            self.rate_hz = float(np.clip(1.0 / self._step_s, 25.0, 1000.0))
-        self._index += steps
-        self._t_s += dt
+    @property
+    def rate_hz(self) -> float:
+        return self._track.rate_hz
 
     def take(self) -> StreamBatch:
         """What was decoded since the last call."""
-        rows, gaps = self._rows, self._gaps
-        self._rows, self._gaps = [], []
-        if not rows:
-            return StreamBatch((), tuple(gaps))
-        index, t, host, counts, battery = zip(*rows)
-        block = SampleBlock(
-            sensor_id=self.sensor_id, sample_index=np.array(index, dtype=np.int64),
-            t_s=np.array(t, dtype=float), host_t_s=np.array(host, dtype=float),
-            counts=np.array(counts, dtype=np.int32), battery_v=np.full(len(rows), np.nan, np.float32),
-            flags=np.zeros(len(rows), np.uint8), channels=SIX_AXES,
-            rate_hz=round(self.rate_hz, 1), clock=self.kind,
-            battery_percent=np.array(battery, dtype=np.float32))
-        return StreamBatch((block,), tuple(gaps))
+        return self._track.take()

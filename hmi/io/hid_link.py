@@ -228,7 +228,15 @@ def device_meta(info: DeviceInfo) -> dict:
 def device_from_meta(meta: dict) -> DeviceInfo:
     """A logged device again, its calibration from the replies it gave (as when it was live)."""
     kind, replies = meta["kind"], meta.get("replies") or {}
-    if kind in hid_reports.SWITCH_KINDS:
+    if kind.startswith("phone-"):
+        from hmi.io.phone import phone_calibration
+
+        cal = phone_calibration(f"the phone's own calibrated values ({kind})")
+    elif kind == "mcu-serial":
+        from hmi.io.mcu_serial import McuHeader
+
+        cal = McuHeader(replies.get("header", "")).calibration()
+    elif kind in hid_reports.SWITCH_KINDS:
         spi = {int(a, 16): bytes.fromhex(d) for a, d in (replies.get("spi") or {}).items()}
         cal = hid_reports.switch_calibration(spi)
     else:

@@ -218,16 +218,26 @@ controller), each at its first report's host time."""
 def _decode_reports(contents: LogContents, path: str) -> None:
     """A device's logged reports through its decoder, into the log's blocks and gaps."""
     from hmi.io.hid_decoder import HidDecoder
+    from hmi.io.mcu_serial import KIND as MCU
+    from hmi.io.mcu_serial import McuDecoder
+    from hmi.io.phone import PhoneDecoder
 
     devices = contents.meta.get("devices") or {}
-    decoders: dict[int, HidDecoder] = {}
+    decoders: dict = {}
     fed: dict[int, int] = {}
     for report in contents.reports:
         sid = report.sensor_id
         if sid not in decoders:
-            kind = (devices.get(str(sid)) or {}).get("kind")
+            device = devices.get(str(sid)) or {}
+            kind = device.get("kind") or ""
             try:
-                decoders[sid] = HidDecoder(kind, sid)
+                if kind == MCU:
+                    decoders[sid] = McuDecoder(sid)
+                    decoders[sid].feed = decoders[sid].line  # the log holds whole lines
+                elif kind.startswith("phone-"):
+                    decoders[sid] = PhoneDecoder(kind, sid, bool((device.get("replies") or {}).get("mag")))
+                else:
+                    decoders[sid] = HidDecoder(kind, sid)
             except ValueError:
                 raise RecordingError(f"{path} holds reports of sensor {sid} but does not say which "
                                      "device sent them: it was written by another program") from None

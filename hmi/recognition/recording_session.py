@@ -82,8 +82,10 @@ def prompt_at(slots: list[Slot], t_s: float) -> str:
     return "done"
 
 
-def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
-    """A take's own problems: too short, too little movement, clipped."""
+def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray,
+                    saturated_dps: float = SATURATED_DPS) -> list[str]:
+    """A take's own problems: too short, too little movement, clipped (the gyroscope past
+    ``saturated_dps``: a WISP's 97 % of 500 deg/s unless the sensor's own range is given)."""
     rate = np.linalg.norm(gyro_dps, axis=1)
     problems = []
     if rate.max() < MIN_PEAK_DPS:
@@ -93,7 +95,7 @@ def movement_checks(t_s: np.ndarray, gyro_dps: np.ndarray) -> list[str]:
         moving = t_s[rate > 0.25 * rate.max()]
         if moving[-1] - moving[0] < MIN_MOVE_S:
             problems.append(f"too short ({moving[-1] - moving[0]:.2f} s of movement)")
-    if np.abs(gyro_dps).max() > SATURATED_DPS:
+    if np.abs(gyro_dps).max() > saturated_dps:
         problems.append("clipped: the gyroscope saturated; move less fast")
     return problems
 
@@ -151,7 +153,7 @@ class Cut:
 
 
 def cut_session(slots: list[Slot], t_s: np.ndarray, acc_mps2: np.ndarray,
-                gyro_dps: np.ndarray) -> list[Cut]:
+                gyro_dps: np.ndarray, saturated_dps: float = SATURATED_DPS) -> list[Cut]:
     """Every slot's stretch of the session (0.5 s either side), each take checked alone and
     against the other takes. ``t_s`` counts from the session's first sample."""
     from hmi.recognition.features import default_spec
@@ -167,7 +169,7 @@ def cut_session(slots: list[Slot], t_s: np.ndarray, acc_mps2: np.ndarray,
             feats.setdefault(slot.label, []).append(take_features(t_s[sel], x[sel][:, order], spec))
     similar = consistency_checks(feats)
     return [Cut(slot, ts, xs,
-                movement_checks(ts, xs[:, 3:6]) if slot.kind == "take" else [],
+                movement_checks(ts, xs[:, 3:6], saturated_dps) if slot.kind == "take" else [],
                 similar.get((slot.label, slot.index), []) if slot.kind == "take" else [])
             for slot, ts, xs in parts]
 

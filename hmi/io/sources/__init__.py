@@ -5,6 +5,9 @@
   ``rfc2217://``, ``loop://``): the base station, read live (scheme_serial);
 - ``replay:FILE``: a recording log or a byte capture played back (scheme_replay);
 - ``hid:[KIND | VID:PID][?serial=S&sensor=N]``: a game controller through hidapi (scheme_hid);
+- ``sensorserver://HOST:PORT``, ``phyphox://HOST:PORT``, ``udp://[HOST]:PORT?format=...``: a
+  phone's motion sensors over the network (scheme_phone);
+- ``mcu:PORT[?baud=115200]``: a microcontroller's IMU in the wisp-hmi line protocol (scheme_mcu);
 - more schemes from the caller: ``source_for_url(url, schemes={"sim": factory})``. The
   composition root (``hmi.app.sources``) adds ``sim:``, the simulator in-process, so that
   this package never imports the simulator (and nothing here needs a pseudo-terminal).
@@ -73,6 +76,14 @@ def source_for_url(url: str, *, realtime: bool = True,
         from hmi.io.sources.scheme_hid import HidSource
 
         return HidSource(url, clock=clock)
+    if url.startswith("mcu:"):
+        from hmi.io.sources.scheme_mcu import McuSource
+
+        return McuSource(url, clock=clock)
+    if url.startswith(("sensorserver://", "phyphox://", "udp://")):
+        from hmi.io.sources.scheme_phone import PhoneSource
+
+        return PhoneSource(url, clock=clock)
     scheme = url.split(":", 1)[0] if ":" in url else ""
     if schemes and scheme in schemes:
         return schemes[scheme](url, realtime=realtime, clock=clock)
