@@ -269,3 +269,24 @@ def test_the_gyroscope_saturates_at_each_sensor_s_own_range():
     phone = from_device("phone-udp-ids", "", phone_calibration("phone"), 1)
     assert for_sensor(phone).fusion.saturation_dps == pytest.approx(0.97 * 2000)
     assert for_sensor(calibrate_simulated_wisp(1, 1)).fusion.saturation_dps == pytest.approx(0.97 * 500)
+
+
+def test_record_replay_and_export_a_controller_from_the_command_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    log, table = tmp_path / "pad.wlog", tmp_path / "pad.csv"
+    assert main(["record", "--source", "sim:?device=dualshock4-bt", "--seconds", "1.5",
+                 "--out", str(log)]) == 0
+    assert main(["replay", str(log), "--fast"]) == 0
+    out = capsys.readouterr().out
+    assert "from 1 sensors" in out and "corrupt 0" in out
+    assert main(["export", str(log), "--csv", str(table)]) == 0
+    rows = table.read_text().splitlines()
+    assert len(rows) > 300 and rows[0].startswith("t_s,sensor,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z,acc_x_mps2")
+
+
+def test_demo_on_a_simulated_controller(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("WISP_HMI_HOME", str(tmp_path / "home"))
+    assert main(["demo", "--device", "joycon-r", "--seconds", "7", "--output", "dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "a simulated joycon-r on the demo user's head" in out
+    assert "nod -> click left" in out and "1 gestures recognised, 1 actions" in out

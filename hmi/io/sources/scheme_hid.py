@@ -77,8 +77,10 @@ class HidSource:
         self._controller, self.info = controller, device
         if self._decoder is None:
             self._decoder = HidDecoder(kind, self.sensor_id)
-        self._links.append(LinkEvent("connected", self._clock(),
-                                     f"{kind} {device.serial or controller.path}: {device.calibration.source}"))
+        switched = ("; switched to full reports, which it keeps until it disconnects"
+                    if kind in ("dualshock4-bt", "dualsense-bt") else "")
+        self._links.append(LinkEvent("connected", self._clock(), f"{kind} {device.serial or controller.path}: "
+                                     f"{device.calibration.source}{switched}"))
         for host, report in controller.early:
             self._decoder.feed(report, host)
         controller.early.clear()
