@@ -188,6 +188,19 @@ def test_guided_rom_session_stores_ranges_within_two_degrees(tmp_path, monkeypat
         assert axis["max_deg"] == pytest.approx(reach, abs=2.0)
         assert axis["min_deg"] == pytest.approx(-reach, abs=2.0)
         assert axis["comfortable_max_deg"] == pytest.approx(reach, abs=2.0)
+    # the alignment names the sensor it was measured with: the live run uses it for that one only
+    assert rom["alignment"]["sensor"] == {"id": 3, "device": None}
+    from hmi.app.sensor_setup import alignment_for
+    from hmi.calibration.calibration_file import WispCalibration
+    from hmi.fusion.body import BodySite
+
+    same, note = alignment_for("default", 3, BodySite.named("wrist"), WispCalibration(3))
+    np.testing.assert_allclose(same.segment_to_sensor, rom["alignment"]["segment_to_sensor"])
+    assert "as measured in" in note
+    other, note = alignment_for("default", 4, BodySite.named("wrist"),
+                                WispCalibration(4, device={"kind": "joycon-r", "serial": "x"}))
+    np.testing.assert_allclose(other.segment_to_sensor, np.eye(3))
+    assert "measured with another sensor" in note
 
 
 def test_fuse_command_columns_and_bad_input(tmp_path, capsys):

@@ -123,8 +123,10 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
     ranges = [axis_range(site.angle_names[i], deg[parts[f"range {site.angle_names[i]}"], i], rate)
               for i in measured]
     folder = str(user_paths(user).ensure("rom"))
-    path, png = save_rom(folder, site.label, ranges, alignment.to_dict(), t_s, deg, site.angle_names,
-                         complete=whole)
+    # the alignment is this sensor's on this body: the live run uses it for the same sensor only
+    measured_with = {"id": sensor, "device": calibration.device}
+    path, png = save_rom(folder, site.label, ranges, {**alignment.to_dict(), "sensor": measured_with},
+                         t_s, deg, site.angle_names, complete=whole)
     lines = [f"{r.name:>10s}: {r.min_deg:+6.1f} to {r.max_deg:+6.1f} deg; comfortable "
              f"{r.comfortable_min_deg:+6.1f} to {r.comfortable_max_deg:+6.1f}" for r in ranges]
     lines.append(f"saved {path} and {png}")

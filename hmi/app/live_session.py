@@ -7,8 +7,6 @@ emergency stop or an exception in any stage - everything held is released."""
 from __future__ import annotations
 
 import gc
-import glob
-import json
 import os
 import time
 from collections.abc import Callable
@@ -25,10 +23,10 @@ from hmi.actions.pointer import PointerControl, PointerSettings, gains_from_rom
 from hmi.actions.safety import SafeOutput, SafetySettings
 from hmi.app.data_home import user_paths
 from hmi.app.profile_check import check_profile
+from hmi.app.sensor_setup import alignment_for, calibrations_for, latest_rom
 from hmi.app.streaming import stop_on_sigterm, stream
 from hmi.errors import HmiError
 from hmi.feedback.events import EventStream, describe
-from hmi.fusion.rom import PARTIAL
 from hmi.io.sources import Source
 from hmi.live.pipeline import RECOGNISER_CHANNELS, LivePipeline, PipelineSettings
 from hmi.profiles import schema
@@ -60,33 +58,6 @@ def resolve_profile(name: str, user: str) -> str:
                    f"({user_paths(user).folder / 'profiles'}) or the examples ({examples}){here}")
 
 
-def latest_rom(user: str, site: str, rom_file: str = "latest") -> tuple[dict, str] | tuple[None, None]:
-    """The range-of-motion session the pointer's gains come from, and its file: ``rom_file``
-    ([sensitivity] rom_file, a file name in the user's rom folder), or with ``latest`` the
-    newest session for the body site (``(None, None)`` before the first one)."""
-    folder = user_paths(user).folder / "rom"
-    if rom_file != "latest":
-        if os.path.basename(rom_file) != rom_file or rom_file in (".", ".."):
-            raise HmiError(f"[sensitivity] rom_file = {rom_file!r}: give a file name in the user's "
-                           f"rom folder ({folder}), without a folder, or latest")
-        path = folder / rom_file
-        if not path.is_file():
-            raise HmiError(f"[sensitivity] rom_file = {rom_file!r}: no such file in {folder}; "
-                           "run hmi rom, or set rom_file = \"latest\"")
-        files = [str(path)]
-    else:
-        files = sorted(f for f in glob.glob(str(folder / f"rom-{site}-*.json"))
-                       if not f.endswith(PARTIAL + ".json"))  # gains from complete sessions only
-    if not files:
-        return None, None
-    try:
-        with open(files[-1], encoding="utf-8") as fh:
-            return json.load(fh), files[-1]
-    except (OSError, ValueError) as exc:
-        raise HmiError(f"cannot read the range of motion in {files[-1]} ({exc}): run hmi rom "
-                       "again, or set [sensitivity] scale_from_rom = false") from None
-
-
 @dataclass
 class Built:
     """What the live session built from one profile: the pipeline, the safe output, the profile
@@ -105,46 +76,6 @@ class Built:
             (self.pipeline.recognizer is not None)
 
 
-def _calibrations(profile: dict, paths: dict, simulated_seed: int | None, devices: dict):
-    """Each sensor's calibration: its file; for a device that calibrates itself (a game
-    controller), its own calibration when there is no file yet (kept as the file's start when
-    the profile names one); on the simulator, one made on the simulated rigs."""
-    from hmi.calibration import calibration_file as cf
-    from hmi.files import atomic_write
-
-    cals, notes = {}, []
-    for sensor in profile["sensors"]:
-        sid = sensor["id"]
-        path = paths[sid]
-        device = devices.get(sid)
-        if path is not None and path.is_file():
-            cals[sid] = cf.load(str(path))
-            if device is not None:
-                cf.check_device(cals[sid], str(path), device.kind, device.serial)
-            continue
-        if device is not None:
-            from hmi.calibration.device_calibration import from_device
-
-            cals[sid] = from_device(device.kind, device.serial, device.calibration, sid)
-            what = f"sensor {sid}: the {device.kind}'s own calibration ({device.calibration.source})"
-        elif simulated_seed is not None:
-            from hmi.simulator.calibrated_wisp import calibrate_simulated_wisp
-
-            cals[sid] = calibrate_simulated_wisp(simulated_seed, sid)
-            what = f"sensor {sid}: calibrated on the simulated rigs"
-        else:
-            where = path or "(no calibration named in [[sensors]])"
-            raise HmiError(f"sensor {sid} has no calibration at {where}: calibrate it (hmi "
-                           "calibrate), or set its calibration file in the profile")
-        if path is not None:  # kept, as a clinic would keep it; never replaces a file
-            path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
-            notes.append(f"{what}, saved {path}")
-        else:
-            notes.append(f"{what} (name a calibration file in [[sensors]] to keep it)")
-    return cals, notes
-
-
 def build(profile: dict, *, user: str, backend, events: EventStream,
           simulated_seed: int | None = None, stages=None,
           clock: Callable[[], float] = time.monotonic, devices: dict | None = None) -> Built:
@@ -153,7 +84,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     clock of the dropout watchdog; ``devices``: the connected devices by sensor id, where the
     source knows them (:class:`hmi.io.hid_link.DeviceInfo`)."""
     from hmi.calibration.apply import StreamCalibrator
-    from hmi.fusion.body import AngleStage, BodySite, SegmentAlignment
+    from hmi.fusion.body import AngleStage, BodySite
     from hmi.fusion.noise_settings import LIVE_FUSION, for_sensor
     from hmi.fusion.orientation import FusionStage
     from hmi.recognition.onnx_model import GestureModel
@@ -169,15 +100,18 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
                           labels=running.model.labels if running is not None else None)
     notes: list[str] = []
     if stages is None:
-        cals, notes = _calibrations(profile, check.calibration_paths, simulated_seed, devices or {})
+        cals, notes = calibrations_for(profile, check.calibration_paths, simulated_seed, devices or {})
         mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
         chains = {sid: for_sensor(cal, replace(LIVE_FUSION, use_magnetometer=sid in mag))
                   for sid, cal in cals.items()}
         fusion = FusionStage(replace(LIVE_FUSION, use_magnetometer=bool(mag)),
                              {sid: c.fusion for sid, c in chains.items()})
         notes += [f"sensor {sid}: {c.describe()}" for sid, c in chains.items()]
-        angles = AngleStage({sid: SegmentAlignment.identity(BodySite.named(site))
-                             for sid, site in sites.items()})
+        alignments = {}
+        for sid, site in sites.items():
+            alignments[sid], note = alignment_for(user, sid, BodySite.named(site), cals[sid])
+            notes += [note] if note else []
+        angles = AngleStage(alignments)
         recognizer = None
         if profile["bindings"] or safety["pause_gesture"]:
             # a model the check could not read (no file yet) is refused here, saying so
