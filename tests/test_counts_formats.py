@@ -88,8 +88,9 @@ def test_quality_limits_grow_with_a_noisier_sensor_s_measured_noise():
     with pytest.raises(CalibrationError, match="past its limit 0.05 m/s"):
         check_quality("accelerometer", 0.08, accept_poor_fit=False)
     phone = {"acc_white_mps2": 0.048, "gyro_white_dps": 0.1}  # 3x a WISP's accelerometer noise
-    check_quality("accelerometer", 0.08, accept_poor_fit=False, noise=phone)
-    with pytest.raises(CalibrationError, match=r"past its limit 0.15 m/s\^2 \(x3 for this sensor's noise\)"):
+    check_quality("accelerometer", 0.08, accept_poor_fit=False, noise=phone)  # 2x: 1.5x is headroom
+    with pytest.raises(CalibrationError, match=r"past its limit 0.1 m/s\^2 \(x2 for this sensor's noise\)"):
         check_quality("accelerometer", 0.2, accept_poor_fit=False, noise=phone)
     with pytest.raises(CalibrationError, match="past its limit 5 deg/s"):  # quieter: never tighter
         check_quality("gyroscope", 6.0, accept_poor_fit=False, noise=phone)
+    check_quality("gyroscope", 4.0, accept_poor_fit=False, noise={"gyro_white_dps": 0.25})  # a WISP

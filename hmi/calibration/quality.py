@@ -48,6 +48,9 @@ LIMITS = {
 WISP_NOISE = {"accelerometer": ("acc_white_mps2", 0.016), "gyroscope": ("gyro_white_dps", 0.2)}
 """The WISP's white noise per sample (docs/simulator.md, measured against real sensors), which
 the limits' headroom was made for: a noisier sensor's limit grows in proportion."""
+NOISE_HEADROOM = 1.5
+"""Up to this multiple of a WISP's noise (the spread between sensors of one kind and between
+measurements: a simulated WISP's poses measure 0.23 deg/s), the limits stay as they are."""
 
 
 def noise_factor(section: str, noise: dict | None) -> float:
@@ -56,7 +59,7 @@ def noise_factor(section: str, noise: dict | None) -> float:
         return 1.0
     key, wisp = WISP_NOISE[section]
     value = noise.get(key)
-    return max(1.0, float(value) / wisp) if value else 1.0
+    return max(1.0, float(value) / (NOISE_HEADROOM * wisp)) if value else 1.0
 
 
 def check_quality(section: str, residual_rms: float, *, accept_poor_fit: bool,
