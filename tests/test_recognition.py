@@ -374,3 +374,64 @@ def test_the_recogniser_sees_the_same_windows_whatever_the_block_size(model_path
     np.testing.assert_allclose(big.window_times, small.window_times)
     np.testing.assert_allclose(np.array(big.probabilities), np.array(small.probabilities), atol=1e-5)
     assert [(e.t_s, e.label) for e in big_events] == [(e.t_s, e.label) for e in small_events]
+
+
+def test_an_evaluation_session_has_noise_of_its_own():
+    """Issue 13: the k-th recording of an evaluation session used to reuse the noise of the k-th
+    training recording (the run counter restarted at 0)."""
+    from hmi.simulator.motion import Rest
+    from training.simulated_dataset import SimulatedRecorder
+
+    train, again, held_out = SimulatedRecorder(1), SimulatedRecorder(1), SimulatedRecorder(1, session=1)
+    a, b, c = (r.record(Rest(), 2.0)[1] for r in (train, again, held_out))
+    np.testing.assert_array_equal(a, b)  # the same session again: the same recording
+    assert np.abs(a - c).max() > 0  # another session: other noise
+
+
+def test_match_events_known_answer():
+    """Issue 13: the matching `hmi evaluate` uses, on a hand-made answer: a detection counts for
+    a gesture of its label from its start to 1 s after its end, the first one only."""
+    from types import SimpleNamespace as Ev
+
+    from hmi.recognition.evaluation import match_events
+
+    truth = [(1.0, 2.0, "nod"), (5.0, 6.0, "shake"), (9.0, 10.0, "nod")]
+    events = [Ev(t_s=2.5, label="nod"),    # hit: within 1 s after the end
+              Ev(t_s=2.8, label="nod"),    # the same gesture again: a false positive
+              Ev(t_s=5.5, label="nod"),    # wrong label inside the shake: a false positive
+              Ev(t_s=11.2, label="nod"),   # 1.2 s after the second nod's end: too late, false
+              Ev(t_s=0.9, label="nod")]    # before its start: false
+    hits, false, misses, latencies = match_events(events, truth)
+    assert (hits, false, misses) == (1, 4, 2)
+    assert latencies == [pytest.approx(0.5)]
+
+
+def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not_written(tmp_path, dataset):
+    import shutil
+
+    few = tmp_path / "few"
+    for label in ("nod", "shake", "rest"):
+        (few / label).mkdir(parents=True)
+        for name in sorted(p.name for p in (dataset / label).glob("*.csv"))[:2]:
+            shutil.copy(dataset / label / name, few / label / name)
+    out = tmp_path / "few.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(few), "--out", str(out),
+                           "--members", "1", "--epochs", "40", "--seed", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "few takes: nod (2), shake (2)" in proc.stdout and "record more takes" in proc.stdout
+    assert out.exists() and "of its own gesture takes" in proc.stdout
+    # three gestures whose takes are one and the same movement: no model can tell them apart
+    same = tmp_path / "same"
+    take = sorted((dataset / "nod").glob("*.csv"))[0]
+    for label in ("a", "b", "c"):
+        (same / label).mkdir(parents=True)
+        for k in range(2):
+            shutil.copy(take, same / label / f"t{k}.csv")
+    bad = tmp_path / "same.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(same), "--out", str(bad),
+                           "--members", "1", "--epochs", "10", "--seed", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 2 and "so it was not written" in proc.stderr
+    assert not bad.exists() and not list(tmp_path.glob(".same*"))
+    assert len(proc.stderr.strip().splitlines()) == 1

@@ -21,15 +21,18 @@ COLUMNS = ("t_s", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_
 class SimulatedRecorder:
     """One simulated WISP on one simulated user, recording calibrated CSV files."""
 
-    def __init__(self, seed: int, sensor: int = 1):
-        self.seed, self.sensor = seed, sensor
+    def __init__(self, seed: int, sensor: int = 1, session: int = 0):
+        """``session``: a recording session of its own, with noise of its own (session 0 keeps
+        the noise the bundled model was trained with)."""
+        self.seed, self.sensor, self.session = seed, sensor, session
         self.calibration = calibrate_simulated_wisp(seed, sensor)
         self._run = 0
 
     def record(self, motion, seconds: float):
         self._run += 1
         wisp = VirtualWisp(self.sensor, 0, 0, wisp_errors(self.seed, self.sensor), motion,
-                           np.random.default_rng([self.seed, self.sensor, 5000 + self._run]), 4.1)
+                           np.random.default_rng([self.seed, self.sensor, 5000 + self._run]
+                                                 + ([self.session] if self.session else [])), 4.1)
         t = np.arange(int(seconds * 40)) / 40.0
         counts, _ = wisp.sample(t)
         block = SampleBlock(self.sensor, np.arange(len(t)), t, t.copy(), counts,
@@ -53,7 +56,7 @@ def write_dataset(folder: str, *, seed: int = 1, gestures=GESTURES, takes: int =
     user = user or SimulatedUser.draw(rng)
     if session:
         rng = np.random.default_rng([seed, 42, session])
-    rec = SimulatedRecorder(seed)
+    rec = SimulatedRecorder(seed, session=session)  # an evaluation session's noise is its own
     for label in gestures:
         os.makedirs(os.path.join(folder, label), exist_ok=True)
         for k in range(takes):

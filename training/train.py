@@ -220,6 +220,9 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     names = spec.feature_names
     rate_channels = [names.index(c) for c in spec.integrate]
     aug = AugmentSettings()
+    # at least MIN_EPOCH_EXAMPLES augmented examples an epoch: with one or two takes a gesture
+    # would otherwise get a single optimiser step an epoch and the model would never fit them
+    copies = max(aug.copies, int(np.ceil(MIN_EPOCH_EXAMPLES / len(x))))
     members, history = [], []
     total = settings.members * settings.max_epochs
     t0 = time.perf_counter()
@@ -232,7 +235,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
         best, best_state, since, smooth = np.inf, None, 0, None
         for epoch in range(settings.max_epochs):
             net.train()
-            xe, ye = np.repeat(x, aug.copies, 0), np.repeat(y, aug.copies)
+            xe, ye = np.repeat(x, copies, 0), np.repeat(y, copies)
             if mixing:
                 fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
                                         settings.mix_per_take, window_s, settings.mix_prefix_share)
@@ -280,6 +283,59 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     return model, labels, x, summary
 
 
+MIN_EPOCH_EXAMPLES = 256
+"""Two minibatches of 128."""
+FEW_TAKES = 3
+"""Below this many takes of a gesture the model is trained, with what to expect said."""
+
+
+def few_takes_advice(data) -> list[str]:
+    """What to expect from a gesture with one or two takes (the model is still trained: a
+    person who tires quickly may manage no more today)."""
+    gestures = [g for g in data.gestures if g != REST]
+    if not gestures:
+        raise HmiError(f"{data.folder} has no gesture takes (only {REST}): record takes of at "
+                       "least one gesture (DATASET/<gesture>/<take>.csv)")
+    counts = {g: sum(t.label == g for t in data.takes) for g in gestures}
+    few = {g: n for g, n in counts.items() if 0 < n < FEW_TAKES}
+    if not few:
+        return []
+    names = ", ".join(f"{g} ({n})" for g, n in few.items())
+    return [f"few takes: {names}. With one or two takes the model has seen little of how this "
+            "person's movement varies: expect more misses and more confusions for these gestures "
+            "than with three to five (on the shared digits set: 0.69 with one take, 0.82 with two, "
+            "0.84 with five; benchmarks/README.md); record more takes when the person can, and train "
+            "again"]
+
+
+def export_checked(model, labels, spec, x, summary, out: str, settings, data) -> list[str]:
+    """Export to a file beside ``out``, check that the model finds at least half of its own
+    gesture takes, and only then put it (and its card) in place; otherwise nothing is written."""
+    from hmi.recognition.evaluation import evaluate_takes
+    from hmi.recognition.onnx_model import GestureModel
+    from training.export import export_model
+
+    folder = os.path.dirname(os.path.abspath(out))
+    tmp = os.path.join(folder, f".{os.path.basename(out)}.{os.getpid()}.partial.onnx")
+    card, tmp_card = os.path.splitext(out)[0] + ".md", os.path.splitext(tmp)[0] + ".md"
+    try:
+        lines = export_model(model, labels, spec, x, summary, tmp, settings)
+        own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST])
+        found = evaluate_takes(GestureModel(tmp), own).get("accuracy", 0.0) if own.takes else 0.0
+        if found < 0.5:
+            raise HmiError(f"the trained model finds only {found:.0%} of its own gesture takes, so it "
+                           "was not written: the takes are too alike or too few; record each gesture "
+                           "more distinctly (3-5 takes), with rest takes, and train again")
+        os.replace(tmp, out)
+        os.replace(tmp_card, card)
+    finally:
+        for leftover in (tmp, tmp_card):
+            if os.path.exists(leftover):
+                os.remove(leftover)
+    return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
+        f"the model finds {found:.0%} of its own gesture takes"]
+
+
 def _at_least_one(text: str) -> int:
     try:
         value = int(text)
@@ -312,7 +368,8 @@ def main(argv=None) -> int:
         # the outputs are checked before half a minute of training, not after
         check_output(args.out, force=args.force, inputs=[args.data])
         check_output(os.path.splitext(args.out)[0] + ".md", force=args.force)
-        data = load_dataset(args.data)
+        data = load_dataset(args.data, min_takes=1)
+        few_lines = few_takes_advice(data)
         available = data.channels
         if args.channels:
             missing = [c for c in args.channels if c not in available]
@@ -331,7 +388,7 @@ def main(argv=None) -> int:
             model, labels, x, summary = fit(
                 data, spec, settings,
                 progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))
-        lines = export_model(model, labels, spec, x, summary, args.out, settings)
+        lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, settings, data)
     except HmiError as exc:
         print(f"hmi train: {exc}", file=sys.stderr)
         return 2
