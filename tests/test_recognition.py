@@ -102,6 +102,15 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
     assert (tmp_path / "plots" / "per_class.png").exists()
     assert (tmp_path / "plots" / "streams.png").exists()
     assert len(result["latencies_s"]) == round(result["event_recall"] * result["events_true"])
+    # where it fails: the takes it gets wrong with their files, the stream's timeline
+    wrong = result["wrong_takes"]
+    assert len(wrong) == round((1 - result["accuracy"]) * sum(c["takes"] for c in result["per_class"].values()))
+    assert all(w["label"] != w["predicted"] and w["file"].endswith(".csv") for w in wrong)
+    (row,) = result["timeline"]
+    assert row["stream"] == "stream00" and len(row["gestures"]) == result["events_true"]
+    assert sum(d[3] for d in row["detections"]) == len(result["latencies_s"])  # the hits
+    assert len(row["detections"]) == result["detections"]
+    assert (tmp_path / "plots" / "timeline.png").exists()
     stream = dataset / "streams" / "stream00.csv"
     out = tmp_path / "events.csv"
     assert main(["recognize", "--model", str(model_path), "--input", str(stream), "--out", str(out)]) == 0

@@ -135,6 +135,7 @@ def evaluate(args, _console) -> list[str]:
         plot_cross_validation,
         plot_per_class,
         plot_streams,
+        plot_timeline,
     )
 
     data = load_dataset(args.data, min_takes=1)
@@ -145,7 +146,7 @@ def evaluate(args, _console) -> list[str]:
     if args.plots and "confusion" in result:
         plots += [plot_confusion(result, args.plots), plot_per_class(result, args.plots)]
     if args.plots and "event_f1" in result:
-        plots.append(plot_streams(result, args.plots))
+        plots += [plot_streams(result, args.plots), plot_timeline(result, args.plots)]
     if args.cross_validate:
         result["cross_validation"] = _cross_validate(args.data)
         if args.plots:

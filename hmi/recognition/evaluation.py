@@ -28,13 +28,14 @@ def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
     """Accuracy, confusion matrix and per-class precision/recall of a model on a dataset's takes."""
     if not data.takes:
         return {}
-    feats, truth = [], []
+    feats, truth, files = [], [], []
     for take in data.takes:
         rec = take.recording
         cols = select_channels(list(rec.channels), model.spec, rec.path)
         _, x = resample(rec.t_s, rec.x[:, cols], model.spec.rate_hz)
         feats.append(window_features(x, model.spec))
         truth.append(take.label)
+        files.append(rec.path)
     probs = model.predict(np.stack(feats))
     pred = [model.labels[i] for i in probs.argmax(1)]
     labels = model.labels
@@ -48,8 +49,11 @@ def evaluate_takes(model: GestureModel, data: GestureDataset) -> dict:
         per_class[lab] = {"precision": float(tp / max(confusion[:, i].sum(), 1)),
                           "recall": float(tp / max(confusion[i].sum(), 1)),
                           "takes": int(confusion[i].sum())}
+    wrong = [{"file": f, "label": t, "predicted": p, "confidence": round(float(pr.max()), 3)}
+             for f, t, p, pr in zip(files, truth, pred, probs) if t != p]
     return {"accuracy": float(np.mean([t == p for t, p in zip(truth, pred)])),
-            "per_class": per_class, "confusion": confusion.tolist(), "labels": labels}
+            "per_class": per_class, "confusion": confusion.tolist(), "labels": labels,
+            "wrong_takes": wrong}
 
 
 def match_events(events, truth) -> tuple[int, int, int, list[float]]:
@@ -57,19 +61,26 @@ def match_events(events, truth) -> tuple[int, int, int, list[float]]:
     positives, misses, and each hit's latency (detection time minus the gesture's end).
     A detection hits the first gesture of its label from its start to 1 s after its end,
     once; a second detection of it is a false positive."""
+    found, matched = _matches(events, truth)
+    latencies = [ev.t_s - truth[k][1] for ev, k in zip(events, found) if k is not None]
+    hits = len(latencies)
+    return hits, len(events) - hits, matched.count(False), latencies
+
+
+def _matches(events, truth) -> tuple[list[int | None], list[bool]]:
+    """For each detection the gesture it hits (None: a false positive), and which gestures were
+    found."""
     matched = [False] * len(truth)
-    hits = false = 0
-    latencies = []
+    found: list[int | None] = []
     for ev in events:
         k = next((k for k, (start, end, label) in enumerate(truth)
                   if label == ev.label and start <= ev.t_s <= end + MATCH_AFTER_END_S), None)
         if k is not None and not matched[k]:
             matched[k] = True
-            hits += 1
-            latencies.append(ev.t_s - truth[k][1])
+            found.append(k)
         else:
-            false += 1
-    return hits, false, matched.count(False), latencies
+            found.append(None)
+    return found, matched
 
 
 def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
@@ -85,11 +96,18 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
         recorded_fp += len(events)
         recorded_s += rec.t_s[-1] - rec.t_s[0]
+    timeline = []
     for stream in data.streams:
         rec = stream.recording
         events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
         truth = [e for e in stream.events if e[2] != REST]
         hits, false, missed, delays = match_events(events, truth)
+        found, matched = _matches(events, truth)
+        timeline.append({
+            "stream": stream.name, "duration_s": round(float(rec.t_s[-1] - rec.t_s[0]), 2),
+            "gestures": [[round(a, 3), round(b, 3), lab, bool(m)] for (a, b, lab), m in zip(truth, matched)],
+            "detections": [[round(ev.t_s, 3), ev.label, round(float(getattr(ev, "confidence", 0.0)), 3),
+                            k is not None] for ev, k in zip(events, found)]})
         tp, fp, fn = tp + hits, fp + false, fn + missed
         latencies += delays
         busy = sum(end - start for start, end, _ in truth)
@@ -104,7 +122,30 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
             "event_f1": 2 * precision * recall / max(precision + recall, 1e-12), **result,
             "latency_p50_s": float(np.median(latencies)) if latencies else None,
             "latencies_s": [round(v, 3) for v in latencies],
-            "events_true": tp + fn, "detections": tp + fp}
+            "events_true": tp + fn, "detections": tp + fp, "timeline": timeline}
+
+
+def plot_timeline(result: dict, folder: str) -> str:
+    """Each stream's labelled gestures (bars: filled when found, hatched when missed) against the
+    detections (a dot when it hit, a cross when false), label names written beside them."""
+    plt = pyplot()
+    rows = result["timeline"]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(12, 1.6 * len(rows) + 0.6), squeeze=False)
+    for ax, row in zip(axes[:, 0], rows):
+        for a, b, lab, found in row["gestures"]:
+            ax.axvspan(a, b, ymin=0.1, ymax=0.5, facecolor="0.6" if found else "none",
+                       edgecolor="0.2", hatch=None if found else "//")
+            ax.text(a, 0.05, lab, fontsize=6)
+        hit = [d for d in row["detections"] if d[3]]
+        false = [d for d in row["detections"] if not d[3]]
+        ax.plot([d[0] for d in hit], [0.75] * len(hit), "o", color="k", label="hit")
+        ax.plot([d[0] for d in false], [0.75] * len(false), "x", color="k", label="false")
+        for d in row["detections"]:
+            ax.text(d[0], 0.85, d[1], fontsize=6, rotation=45)
+        ax.set(xlim=(0, row["duration_s"]), ylim=(0, 1.1), yticks=[], title=row["stream"])
+    axes[-1, 0].set_xlabel("s")
+    axes[0, 0].legend(loc="upper right", fontsize=7)
+    return save(fig, os.path.join(folder, "timeline.png"))
 
 
 def plot_confusion(result: dict, folder: str) -> str:
