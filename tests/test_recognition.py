@@ -35,6 +35,8 @@ def model_path(dataset, tmp_path_factory):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "wrote" in proc.stdout and "max difference" in proc.stdout
+    assert "training:   0 %" in proc.stdout and proc.stdout.count("training:") >= 3  # not a terminal: lines
+    assert "the model finds" in proc.stdout
     return out
 
 
@@ -86,6 +88,7 @@ def test_training_writes_a_model_with_its_contract_and_card(model_path):
     assert model_path.stat().st_size < 200 * 1024
     card = model_path.with_suffix(".md").read_text()
     assert "parity torch vs onnxruntime" in card and "Limits" in card
+    assert "recorded at 40 Hz" in card  # the data's real rate beside the model's
     probs = model.predict(np.zeros((2, len(model.spec.feature_names), model.spec.length), np.float32))
     np.testing.assert_allclose(probs.sum(1), 1.0, atol=1e-5)
 

@@ -84,7 +84,8 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         f"- labels: {', '.join(contract['labels'])} (rest is 'no gesture')",
         f"- input channels: {', '.join(f['channels'])}; derived: running integral of "
         f"{', '.join(f['integrate']) or 'none'}; window mean removed from {', '.join(f['centre']) or 'none'}",
-        f"- {f['rate_hz']:g} Hz, "
+        (f"- recorded at {t['recorded_rate_hz']:g} Hz (median over the takes and streams), run at "
+         if t.get("recorded_rate_hz") else "- ") + f"{f['rate_hz']:g} Hz, "
         + (f"fixed windows of {f['fixed_s']:g} s at {f['length']} points"
            if f.get("fixed_s") else f"trimmed to the movement, stretched to {f['length']} points")
         + f"; stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",

@@ -30,6 +30,7 @@ from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
 from training.augment import AugmentSettings, augment
 from training.model import Ensemble, GestureCNN
+from training.outcome import export_checked, few_takes_advice, progress_lines
 
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
@@ -275,7 +276,10 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     model = Ensemble(members).eval()
     with torch.no_grad():
         train_acc = float((model(torch.from_numpy(x)).argmax(1).numpy() == y).mean())
+    rates = [1.0 / float(np.median(np.diff(r.t_s))) for r in
+             [t.recording for t in data.takes] + [st.recording for st in data.streams] if len(r.t_s) > 1]
     summary = {"takes": len(data.takes), "streams": len(data.streams), "examples": len(y),
+               "recorded_rate_hz": round(float(np.median(rates)), 1) if rates else None,
                "null_examples": int((y == labels.index(REST)).sum()),
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
@@ -285,57 +289,6 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
 
 MIN_EPOCH_EXAMPLES = 256
 """Two minibatches of 128."""
-FEW_TAKES = 3
-"""Below this many takes of a gesture the model is trained, with what to expect said."""
-
-
-def few_takes_advice(data) -> list[str]:
-    """What to expect from a gesture with one or two takes (the model is still trained: a
-    person who tires quickly may manage no more today)."""
-    gestures = [g for g in data.gestures if g != REST]
-    if not gestures:
-        raise HmiError(f"{data.folder} has no gesture takes (only {REST}): record takes of at "
-                       "least one gesture (DATASET/<gesture>/<take>.csv)")
-    counts = {g: sum(t.label == g for t in data.takes) for g in gestures}
-    few = {g: n for g, n in counts.items() if 0 < n < FEW_TAKES}
-    if not few:
-        return []
-    names = ", ".join(f"{g} ({n})" for g, n in few.items())
-    return [f"few takes: {names}. With one or two takes the model has seen little of how this "
-            "person's movement varies: expect more misses and more confusions for these gestures "
-            "than with three to five (on the shared digits set: 0.69 with one take, 0.82 with two, "
-            "0.84 with five; benchmarks/README.md); record more takes when the person can, and train "
-            "again"]
-
-
-def export_checked(model, labels, spec, x, summary, out: str, settings, data) -> list[str]:
-    """Export to a file beside ``out``, check that the model finds at least half of its own
-    gesture takes, and only then put it (and its card) in place; otherwise nothing is written."""
-    from hmi.recognition.evaluation import evaluate_takes
-    from hmi.recognition.onnx_model import GestureModel
-    from training.export import export_model
-
-    folder = os.path.dirname(os.path.abspath(out))
-    tmp = os.path.join(folder, f".{os.path.basename(out)}.{os.getpid()}.partial.onnx")
-    card, tmp_card = os.path.splitext(out)[0] + ".md", os.path.splitext(tmp)[0] + ".md"
-    try:
-        lines = export_model(model, labels, spec, x, summary, tmp, settings)
-        own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST])
-        found = evaluate_takes(GestureModel(tmp), own).get("accuracy", 0.0) if own.takes else 0.0
-        if found < 0.5:
-            raise HmiError(f"the trained model finds only {found:.0%} of its own gesture takes, so it "
-                           "was not written: the takes are too alike or too few; record each gesture "
-                           "more distinctly (3-5 takes), with rest takes, and train again")
-        os.replace(tmp, out)
-        os.replace(tmp_card, card)
-    finally:
-        for leftover in (tmp, tmp_card):
-            if os.path.exists(leftover):
-                os.remove(leftover)
-    return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
-        f"the model finds {found:.0%} of its own gesture takes"]
-
-
 def _at_least_one(text: str) -> int:
     try:
         value = int(text)
@@ -362,7 +315,6 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from training.export import export_model
 
     try:
         # the outputs are checked before half a minute of training, not after
@@ -381,13 +333,16 @@ def main(argv=None) -> int:
             spec = default_spec(available)
         settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs)
         spec = plan_windows(data, spec, settings)
-        with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                      TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
-                      transient=True) as bar:
-            task = bar.add_task("train", total=settings.members * settings.max_epochs, loss=0.0)
-            model, labels, x, summary = fit(
-                data, spec, settings,
-                progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))
+        if sys.stdout.isatty():
+            with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                          TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
+                          transient=True) as bar:
+                task = bar.add_task("train", total=settings.members * settings.max_epochs, loss=0.0)
+                model, labels, x, summary = fit(
+                    data, spec, settings,
+                    progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))
+        else:  # a log, a pipe, the workbench: a line per tenth of the work
+            model, labels, x, summary = fit(data, spec, settings, progress=progress_lines(settings))
         lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, settings, data)
     except HmiError as exc:
         print(f"hmi train: {exc}", file=sys.stderr)

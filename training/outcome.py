@@ -1,0 +1,75 @@
+"""What `hmi train` says and checks around the fit: progress as lines (not a terminal), what to
+expect from one or two takes, and the model checked on its own takes before it is written."""
+
+from __future__ import annotations
+
+import os
+
+from hmi.errors import HmiError
+from hmi.recognition.dataset import REST, GestureDataset
+
+
+def progress_lines(settings):
+    """A progress callback printing a line at every tenth of the epochs (member, epoch, loss)."""
+    shown = [-1]
+
+    def report(done: int, total: int, loss: float) -> None:
+        tenth = 10 * done // total
+        if tenth > shown[0]:
+            shown[0] = tenth
+            member, epoch = divmod(done - 1, settings.max_epochs)
+            print(f"training: {10 * tenth:3d} % (member {member + 1} of {settings.members}, "
+                  f"epoch {epoch + 1}), loss {loss:.3f}", flush=True)
+
+    return report
+
+
+FEW_TAKES = 3
+"""Below this many takes of a gesture the model is trained, with what to expect said."""
+
+
+def few_takes_advice(data) -> list[str]:
+    """What to expect from a gesture with one or two takes (the model is still trained: a
+    person who tires quickly may manage no more today)."""
+    gestures = [g for g in data.gestures if g != REST]
+    if not gestures:
+        raise HmiError(f"{data.folder} has no gesture takes (only {REST}): record takes of at "
+                       "least one gesture (DATASET/<gesture>/<take>.csv)")
+    counts = {g: sum(t.label == g for t in data.takes) for g in gestures}
+    few = {g: n for g, n in counts.items() if 0 < n < FEW_TAKES}
+    if not few:
+        return []
+    names = ", ".join(f"{g} ({n})" for g, n in few.items())
+    return [f"few takes: {names}. With one or two takes the model has seen little of how this "
+            "person's movement varies: expect more misses and more confusions for these gestures "
+            "than with three to five (on the shared digits set: 0.69 with one take, 0.82 with two, "
+            "0.84 with five; benchmarks/README.md); record more takes when the person can, and train "
+            "again"]
+
+
+def export_checked(model, labels, spec, x, summary, out: str, settings, data) -> list[str]:
+    """Export to a file beside ``out``, check that the model finds at least half of its own
+    gesture takes, and only then put it (and its card) in place; otherwise nothing is written."""
+    from hmi.recognition.evaluation import evaluate_takes
+    from hmi.recognition.onnx_model import GestureModel
+    from training.export import export_model
+
+    folder = os.path.dirname(os.path.abspath(out))
+    tmp = os.path.join(folder, f".{os.path.basename(out)}.{os.getpid()}.partial.onnx")
+    card, tmp_card = os.path.splitext(out)[0] + ".md", os.path.splitext(tmp)[0] + ".md"
+    try:
+        lines = export_model(model, labels, spec, x, summary, tmp, settings)
+        own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST])
+        found = evaluate_takes(GestureModel(tmp), own).get("accuracy", 0.0) if own.takes else 0.0
+        if found < 0.5:
+            raise HmiError(f"the trained model finds only {found:.0%} of its own gesture takes, so it "
+                           "was not written: the takes are too alike or too few; record each gesture "
+                           "more distinctly (3-5 takes), with rest takes, and train again")
+        os.replace(tmp, out)
+        os.replace(tmp_card, card)
+    finally:
+        for leftover in (tmp, tmp_card):
+            if os.path.exists(leftover):
+                os.remove(leftover)
+    return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
+        f"the model finds {found:.0%} of its own gesture takes"]
