@@ -46,6 +46,7 @@ class HidSource:
         self._decoder: HidDecoder | None = None
         self._links: list[LinkEvent] = []
         self._next_try_s = 0.0
+        self._early: list[RawReport] = []
         self.info: DeviceInfo | None = None
 
     @property
@@ -81,12 +82,13 @@ class HidSource:
                     if kind in ("dualshock4-bt", "dualsense-bt") else "")
         self._links.append(LinkEvent("connected", self._clock(), f"{kind} {device.serial or controller.path}: "
                                      f"{device.calibration.source}{switched}"))
-        for host, report in controller.early:
+        for host, report in controller.early:  # what came while it was answering start-up
             self._decoder.feed(report, host)
+            self._early.append(RawReport(self.sensor_id, host, report))
         controller.early.clear()
 
     def poll(self, timeout_s: float) -> StreamBatch:
-        reports: list[RawReport] = []
+        reports, self._early = self._early, []
         if self._controller is None:
             self._reconnect(timeout_s)
         else:
