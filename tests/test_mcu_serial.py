@@ -21,13 +21,15 @@ def steady_turn():
     return Sequence(Rotation.identity(), [(0.3, hold()), (60.0, spin([1.0, 0.0, 0.0], 60.0, 0.3))])
 
 
-def read(source, seconds):
+def read(source, seconds, writer=None):
     blocks, links = [], []
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         batch = source.poll(0.1)
         blocks += batch.blocks
         links += batch.links
+        if writer is not None:
+            writer.write(batch, time.monotonic(), source.counters)
     return blocks, links
 
 
@@ -36,9 +38,15 @@ def test_a_board_on_a_serial_port_streams_its_chip_on_its_clock(tmp_path):
     port.open()
     board = SimulatedBoard(steady_turn(), port)
     source = source_for_url(f"mcu:{port.path}?baud=115200")
+    from hmi.app.streaming import device_meta
+    from hmi.io.recording import LogWriter, read_log
+
+    log = tmp_path / "board.wlog"
     try:
         source.open()
-        blocks, links = read(source, 2.0)
+        writer = LogWriter(str(log), source="mcu", extra=device_meta(source))
+        blocks, links = read(source, 2.0, writer)
+        writer.close(source.counters)
         assert source.devices[1].kind == "mcu-serial" and "16384 counts per g" in source.devices[1].calibration.source
         board.reset()
         more, _ = read(source, 1.0)
@@ -46,6 +54,10 @@ def test_a_board_on_a_serial_port_streams_its_chip_on_its_clock(tmp_path):
         source.close()
         board.close()
         port.close()
+    back = read_log(str(log))  # the board's lines, logged as they came, decode the same again
+    assert back.meta["devices"]["1"]["kind"] == "mcu-serial"
+    np.testing.assert_array_equal(np.concatenate([b.counts for b in back.blocks]),
+                                  np.concatenate([b.counts for b in blocks]))
     t = np.concatenate([b.t_s for b in blocks + more])
     assert np.all(np.diff(t) > 0)  # across the 32-bit wrap of micros() and the board's reset
     assert np.median(np.diff(t)) == pytest.approx(0.01, rel=0.02)
@@ -78,8 +90,6 @@ def test_lines_it_cannot_read_are_counted_never_made_into_samples():
         d.feed(f"{10000 * i},0,0,16384,0,0,131\n".encode(), i * 0.01)
     d.feed(b"20000,1,2\n" + b"x" * 300, 0.6)  # too few values; then no newline for 300 bytes
     d.feed(b"510000,0,0,16384,0,0,nan\n", 0.61)
-    blocks = d.take().blocks
-    assert sum(len(b) for b in d.take().blocks) == 0
+    assert sum(len(b) for b in d.take().blocks) == 50  # only the 50 good lines made samples
     assert d.counters.frames_unknown == 1 and d.counters.frames_corrupt == 2, d.counters
     assert d.counters.bytes_discarded == 300 and d.counters.sensors[1].packets_ok == 50
-    assert not blocks  # taken by each feed already

@@ -82,7 +82,7 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
     """Every stage from a validated profile. ``stages`` (calibrator, fusion, angles,
     recogniser) carries the running ones over on a profile reload; ``clock`` is the host
     clock of the dropout watchdog; ``devices``: the connected devices by sensor id, where the
-    source knows them (:class:`hmi.io.hid_link.DeviceInfo`)."""
+    source knows them (:class:`hmi.io.device_info.DeviceInfo`)."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite
     from hmi.fusion.noise_settings import LIVE_FUSION, for_sensor

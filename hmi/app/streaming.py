@@ -122,7 +122,7 @@ def device_meta(source: Source) -> dict:
     devices = getattr(source, "devices", None)
     if not devices:
         return {}
-    from hmi.io.hid_link import device_meta as meta
+    from hmi.io.device_info import device_meta as meta
 
     return {"devices": {str(sid): meta(info) for sid, info in devices.items()}}
 
@@ -188,12 +188,9 @@ def load_samples(path: str):
                           "from `hmi simulate --out`")
     if is_log(path):
         log = read_log(path)
-        devices = {}
-        if log.reports:
-            from hmi.io.hid_link import device_from_meta
+        from hmi.io.device_info import logged_devices
 
-            devices = {int(k): device_from_meta(v) for k, v in (log.meta.get("devices") or {}).items()}
-        return log.blocks, log.damaged_bytes, devices
+        return log.blocks, log.damaged_bytes, logged_devices(log.meta) if log.reports else {}
     blocks, counters = decode_capture(path)
     if not counters.sensors:
         raise SourceError(f"{path} holds no WISP packets: it is neither a wisp-hmi log nor a "

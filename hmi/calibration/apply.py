@@ -17,7 +17,6 @@ from hmi.calibration.calibration_file import WispCalibration
 from hmi.calibration.gyroscope import rest_at_start
 from hmi.calibration.recording_csv import RawRecording
 from hmi.errors import CalibrationError
-from hmi.io.counts import HID_COUNTS, WISP_COUNTS
 from hmi.io.protocol import SAMPLE_RATE_HZ
 from hmi.io.samples import SampleBlock
 
@@ -158,8 +157,7 @@ def calibrated_columns(blocks: list[SampleBlock], cals: dict[int, WispCalibratio
             notes.append(f"sensor {sid} (from its calibration file) is not in the recording")
             continue
         joined = join_blocks(mine, sid)
-        fmt = WISP_COUNTS if joined.clock == "wisp-network" else HID_COUNTS
-        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts, fmt)
+        rec = RawRecording.from_counts(f"sensor {sid}", joined.t_s, joined.counts, cal.count_format)
         arrays, cal_notes = calibrate_recording(cal, rec)
         notes += [f"sensor {sid}: {note}" for note in cal_notes]
         values = np.full((len(joined), len(columns)), np.nan)

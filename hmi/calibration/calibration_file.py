@@ -18,7 +18,7 @@ from hmi import __version__
 from hmi.calibration.quality import check_quality
 from hmi.errors import CalibrationError
 from hmi.files import replace_keeping_previous
-from hmi.io.counts import CountFormat
+from hmi.io.counts import SI_COUNTS, CountFormat
 
 FORMAT = "wisp-hmi calibration"
 VERSION = 1
@@ -102,6 +102,10 @@ class WispCalibration:
 
     @property
     def count_format(self) -> CountFormat:
+        """As the file says; a device without counts (a phone): its values at fixed resolution;
+        else a WISP's."""
+        if self.counts is None and self.device is not None:
+            return SI_COUNTS
         return CountFormat.from_dict(self.counts)
 
     def get(self, section: str) -> SensorCalibration | None:

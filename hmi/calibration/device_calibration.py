@@ -24,8 +24,7 @@ def from_device(kind: str, serial: str, calibration, sensor_id: int) -> cf.WispC
             np.asarray(calibration.gyro_bias, float), np.diag(calibration.gyro_scale), "deg/s",
             cf.FACTORY_MODEL, float("nan"), origin),
     }
-    # a controller's and a board's raw counts are signed 16-bit; a phone's values have no counts
-    si = kind.startswith("phone-") or "own SI values" in calibration.source
+    # a controller's and a board's raw counts are signed 16-bit; a phone's values are not counts
     return cf.WispCalibration(sensor_id=sensor_id, sections=sections,
-                              counts=None if si else HID_COUNTS.to_dict(),
+                              counts=HID_COUNTS.to_dict() if calibration.raw_counts else None,
                               device={"kind": kind, "serial": serial})

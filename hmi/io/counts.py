@@ -45,3 +45,6 @@ class CountFormat:
 
 WISP_COUNTS = CountFormat(12, False)
 HID_COUNTS = CountFormat(16, True)
+SI_COUNTS = CountFormat(32, True)
+"""Values a device calibrated itself (a phone's), travelling as counts of fixed resolution:
+no converter's limits to clip at within reach."""

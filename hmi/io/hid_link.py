@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import struct
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from hmi.errors import SourceError
 from hmi.io import hid_reports
+from hmi.io.device_info import DeviceInfo
 from hmi.io.devices import DEVICE_KINDS, UDEV_FILE, UDEV_RULES, kind_of
 
 _READ_BYTES = 128
@@ -44,18 +45,6 @@ def load_hidapi():
         raise SourceError(f"the hidapi library cannot be loaded ({exc}): reinstall wisp-hmi "
                           "(pip install hidapi)") from None
     return hid
-
-
-@dataclass(frozen=True)
-class DeviceInfo:
-    """Who a connected controller is and how it calibrates itself."""
-
-    kind: str
-    serial: str
-    product: str
-    calibration: hid_reports.Calibration
-    replies: dict = field(default_factory=dict)
-    """What the controller answered at start-up, as hex, for the log (``feature``, ``spi``)."""
 
 
 @dataclass(frozen=True)
@@ -218,30 +207,3 @@ class Controller:
                 pass
             self._dev = None
 
-
-def device_meta(info: DeviceInfo) -> dict:
-    """What a log keeps of a device: who it is and what it answered at start-up."""
-    return {"kind": info.kind, "serial": info.serial, "product": info.product,
-            "replies": info.replies}
-
-
-def device_from_meta(meta: dict) -> DeviceInfo:
-    """A logged device again, its calibration from the replies it gave (as when it was live)."""
-    kind, replies = meta["kind"], meta.get("replies") or {}
-    if kind.startswith("phone-"):
-        from hmi.io.phone import phone_calibration
-
-        cal = phone_calibration(f"the phone's own calibrated values ({kind})")
-    elif kind == "mcu-serial":
-        from hmi.io.mcu_serial import McuHeader
-
-        cal = McuHeader(replies.get("header", "")).calibration()
-    elif kind in hid_reports.SWITCH_KINDS:
-        spi = {int(a, 16): bytes.fromhex(d) for a, d in (replies.get("spi") or {}).items()}
-        cal = hid_reports.switch_calibration(spi)
-    else:
-        feature = bytes.fromhex(replies.get("feature", ""))
-        want = hid_reports.CALIBRATION_FEATURE[kind]
-        cal = (hid_reports.calibration(kind, feature) if len(feature) >= 35 and feature[0] == want
-               else hid_reports.nominal("no calibration reply in the log"))
-    return DeviceInfo(kind, meta.get("serial", ""), meta.get("product", kind), cal, replies)

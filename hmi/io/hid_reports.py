@@ -125,6 +125,10 @@ class Calibration:
     acc_bias: np.ndarray
     acc_scale: np.ndarray
     source: str
+    raw_counts: bool = True
+    """The device sends raw counts of a 16-bit signed converter (a controller, a board in
+    counts); False: values it calibrated itself, travelling at a fixed resolution (a phone, a
+    board in SI units), with no converter's limits to clip at."""
 
 
 def nominal(why: str) -> Calibration:

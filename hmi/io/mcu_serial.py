@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from hmi.io.hid_reports import GRAVITY_MPS2, Calibration
-from hmi.io.phone import RESOLUTION
+from hmi.io.phone import RESOLUTION, phone_calibration
 from hmi.io.sample_track import SampleTrack
 from hmi.io.samples import SensorCounters, StreamBatch, StreamCounters
 
@@ -50,8 +50,7 @@ class McuHeader:
     def calibration(self) -> Calibration:
         """The chip's datasheet scale (counts), or the travelling resolution (SI values)."""
         if self.si:
-            return Calibration(np.zeros(3), np.full(3, RESOLUTION["gyro"]), np.zeros(3),
-                               np.full(3, RESOLUTION["acc"]), f"{self.chip}: its own SI values")
+            return phone_calibration(f"{self.chip}: its own SI values")
         return Calibration(np.zeros(3), np.full(3, 1.0 / self.gyro_lsb_per_dps), np.zeros(3),
                            np.full(3, GRAVITY_MPS2 / self.acc_lsb_per_g),
                            f"{self.chip}: datasheet scale ({self.acc_lsb_per_g:g} counts per g, "
@@ -61,8 +60,10 @@ class McuHeader:
 class McuDecoder:
     """Bytes (or whole lines) from the board -> sample blocks on its clock."""
 
-    def __init__(self, sensor_id: int = 1):
+    def __init__(self, sensor_id: int = 1, keep_lines: bool = False):
+        """``keep_lines``: gather every complete line in :attr:`lines` (a live source logs them)."""
         self.sensor_id = sensor_id
+        self.keep_lines = keep_lines
         self.header: McuHeader | None = None
         self.counters = StreamCounters()
         self._sensor = self.counters.sensors.setdefault(sensor_id, SensorCounters())
@@ -72,13 +73,13 @@ class McuDecoder:
         self._last_host = 0.0
         self._t_s = 0.0
         self.lines: list[tuple[bytes, float]] = []
-        """Every complete line since the last ``take`` (for the log)."""
+        """Every complete line, newline included, with ``keep_lines`` (the caller empties it)."""
 
     def mark_reconnected(self) -> None:
         self._partial = b""  # a line cut by the reconnect is not joined to the next one
 
-    def feed(self, data: bytes, host_t_s: float) -> StreamBatch:
-        """Bytes as read; returns what they completed."""
+    def feed(self, data: bytes, host_t_s: float) -> None:
+        """Bytes as read (a logged line with its newline too); :meth:`take` gives the samples."""
         self.counters.bytes_in += len(data)
         chunks = (self._partial + data).split(b"\n")
         self._partial = chunks.pop()
@@ -86,12 +87,12 @@ class McuDecoder:
             self.counters.bytes_discarded += len(self._partial)
             self._partial = b""
         for line in chunks:
-            self.line(line, host_t_s)
-        return self.take()
+            self._line(line, host_t_s)
 
-    def line(self, raw: bytes, host_t_s: float) -> None:
+    def _line(self, raw: bytes, host_t_s: float) -> None:
         """One complete line (without its newline)."""
-        self.lines.append((raw, host_t_s))
+        if self.keep_lines:
+            self.lines.append((raw + b"\n", host_t_s))
         text = raw.decode("ascii", errors="replace").strip()
         if not text:
             return

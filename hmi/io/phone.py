@@ -54,11 +54,12 @@ _RATE_ADVICE = {
 
 
 def phone_calibration(source: str):
-    """The calibration that turns the travelling counts back into the phone's values."""
+    """The calibration that turns values travelling at :data:`RESOLUTION` back into the
+    device's own (a phone's, a board's in SI units)."""
     from hmi.io.hid_reports import Calibration
 
     return Calibration(np.zeros(3), np.full(3, RESOLUTION["gyro"]), np.zeros(3),
-                       np.full(3, RESOLUTION["acc"]), source)
+                       np.full(3, RESOLUTION["acc"]), source, raw_counts=False)
 
 
 class PhoneDecoder:
@@ -104,7 +105,7 @@ class PhoneDecoder:
             head, _, body = message.partition(b"\n")
             data = json.loads(body if body else head)
             what = ANDROID_TYPES[data.get("type") or head.decode()]
-            yield what, float(data["timestamp"]) * 1e-9, _unit(what, data["values"][:3], "rad/s")
+            yield what, float(data["timestamp"]) * 1e-9, _unit(what, data["values"][:3])
         elif self.kind == "phone-phyphox":
             buffers = json.loads(message)["buffer"]
             for what, prefix in (("acc", "acc"), ("gyro", "gyr"), ("mag", "mag")):
@@ -117,7 +118,7 @@ class PhoneDecoder:
                     if t is None or t <= seen or any(a[i] is None for a in axes):
                         continue
                     seen = t
-                    yield what, float(t), _unit(what, [a[i] for a in axes], "rad/s")
+                    yield what, float(t), _unit(what, [a[i] for a in axes])
                 self._phyphox_seen[what] = seen
         else:
             fields = [f.strip() for f in message.decode("ascii").strip().split(",")]
@@ -126,7 +127,7 @@ class PhoneDecoder:
                 for at in range(1, len(fields) - 3, 4):
                     what = _UDP_IDS.get(int(float(fields[at])))
                     if what:
-                        yield what, t, _unit(what, [float(v) for v in fields[at + 1:at + 4]], "rad/s")
+                        yield what, t, _unit(what, [float(v) for v in fields[at + 1:at + 4]])
             else:
                 t = float(fields[0]) / 1000.0
                 values = [float(v) for v in fields[1:]]
@@ -134,7 +135,7 @@ class PhoneDecoder:
                     raise ValueError("a HyperIMU line has 6 or 9 values after its timestamp")
                 for what, at in (("acc", 0), ("gyro", 3), ("mag", 6)):
                     if at < len(values):
-                        yield what, t, _unit(what, values[at:at + 3], "rad/s")
+                        yield what, t, _unit(what, values[at:at + 3])
 
     def _reading(self, what: str, t_s: float, values, host_t_s: float) -> None:
         if self._t0 is None:
@@ -209,11 +210,11 @@ class PhoneDecoder:
         return self._track.take()
 
 
-def _unit(what: str, values, gyro_unit: str) -> tuple:
+def _unit(what: str, values) -> tuple:
     """Android's and the apps' units to the travelling ones: the gyroscope from rad/s to deg/s."""
     v = [float(x) for x in values]
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise ValueError("a reading has three finite values")
-    if what == "gyro" and gyro_unit == "rad/s":
+    if what == "gyro":
         v = [math.degrees(x) for x in v]
     return tuple(v)

@@ -233,7 +233,6 @@ def _decode_reports(contents: LogContents, path: str) -> None:
             try:
                 if kind == MCU:
                     decoders[sid] = McuDecoder(sid)
-                    decoders[sid].feed = decoders[sid].line  # the log holds whole lines
                 elif kind.startswith("phone-"):
                     decoders[sid] = PhoneDecoder(kind, sid, bool((device.get("replies") or {}).get("mag")))
                 else:

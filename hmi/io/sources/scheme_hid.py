@@ -14,8 +14,9 @@ import time
 from collections.abc import Callable
 
 from hmi.errors import SourceError
+from hmi.io.device_info import DeviceInfo
 from hmi.io.hid_decoder import HidDecoder
-from hmi.io.hid_link import Controller, DeviceInfo, Target, find, load_hidapi
+from hmi.io.hid_link import Controller, Target, find, load_hidapi
 from hmi.io.samples import LinkEvent, RawReport, StreamBatch, StreamCounters
 from hmi.io.sources import parse_options
 

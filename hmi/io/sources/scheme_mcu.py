@@ -8,7 +8,7 @@ import time
 from collections.abc import Callable
 
 from hmi.errors import SourceError
-from hmi.io.hid_link import DeviceInfo
+from hmi.io.device_info import DeviceInfo
 from hmi.io.mcu_serial import KIND, McuDecoder
 from hmi.io.samples import LinkEvent, RawReport, StreamBatch, StreamCounters
 from hmi.io.serial_port import SerialReader
@@ -31,7 +31,7 @@ class McuSource:
         self.url, self.description, self.port = url, url, port
         self.sensor_id = options.get("sensor", 1)
         self._clock = clock
-        self._decoder = McuDecoder(self.sensor_id)
+        self._decoder = McuDecoder(self.sensor_id, keep_lines=True)
         self._reader = SerialReader(port, baudrate=options.get("baud", 115200), clock=clock,
                                     on_chunk=self._chunk, on_reconnect=self._decoder.mark_reconnected)
         self._waiting: list = []
@@ -39,7 +39,8 @@ class McuSource:
         self.info: DeviceInfo | None = None
 
     def _chunk(self, chunk) -> StreamBatch:
-        batch = self._decoder.feed(chunk.data, chunk.host_t_s)
+        self._decoder.feed(chunk.data, chunk.host_t_s)
+        batch = self._decoder.take()
         lines, self._decoder.lines = self._decoder.lines, []
         reports = tuple(RawReport(self.sensor_id, host, line) for line, host in lines)
         return StreamBatch(batch.blocks, batch.gaps, (), reports)

@@ -27,7 +27,7 @@ from collections.abc import Callable
 from urllib.parse import urlsplit
 
 from hmi.errors import SourceError
-from hmi.io.hid_link import DeviceInfo
+from hmi.io.device_info import DeviceInfo
 from hmi.io.phone import ANDROID_TYPES, PhoneDecoder, phone_calibration
 from hmi.io.samples import LinkEvent, RawReport, StreamBatch, StreamCounters
 from hmi.io.sources import parse_options

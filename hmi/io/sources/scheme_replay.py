@@ -96,14 +96,13 @@ class ReplaySource:
         self._set_items(log.blocks, log.gaps, log.links)
         self._log_counters = _counters_from(log.counters)
         if log.reports:
-            from hmi.io.hid_link import device_from_meta
+            from hmi.io.device_info import logged_devices
 
-            self.devices = {int(sid): device_from_meta(meta)
-                            for sid, meta in (log.meta.get("devices") or {}).items()}
+            self.devices = logged_devices(log.meta)
 
     def _open_hid_capture(self) -> None:
         """A text HID capture of a game controller (docs/sensors.md), decoded as it was read."""
-        from hmi.io.hid_link import DeviceInfo
+        from hmi.io.device_info import DeviceInfo
 
         cap = hid_capture.read_capture(self.path)
         self._set_items(cap.blocks, [], [])
