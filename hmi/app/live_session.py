@@ -78,11 +78,13 @@ class Built:
 
 def build(profile: dict, *, user: str, backend, events: EventStream,
           simulated_seed: int | None = None, stages=None,
-          clock: Callable[[], float] = time.monotonic, devices: dict | None = None) -> Built:
+          clock: Callable[[], float] = time.monotonic, devices: dict | None = None,
+          keep_simulated: bool = True) -> Built:
     """Every stage from a validated profile. ``stages`` (calibrator, fusion, angles,
     recogniser) carries the running ones over on a profile reload; ``clock`` is the host
     clock of the dropout watchdog; ``devices``: the connected devices by sensor id, where the
-    source knows them (:class:`hmi.io.device_info.DeviceInfo`)."""
+    source knows them (:class:`hmi.io.device_info.DeviceInfo`); ``keep_simulated``: a calibration
+    made on the simulated rigs is saved where the profile names the sensor's file."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AngleStage, BodySite
     from hmi.fusion.noise_settings import LIVE_FUSION, for_sensor
@@ -100,7 +102,8 @@ def build(profile: dict, *, user: str, backend, events: EventStream,
                           labels=running.model.labels if running is not None else None)
     notes: list[str] = []
     if stages is None:
-        cals, notes = calibrations_for(profile, check.calibration_paths, simulated_seed, devices or {})
+        cals, notes = calibrations_for(profile, check.calibration_paths, simulated_seed, devices or {},
+                                       keep_simulated)
         mag = {s["id"] for s in profile["sensors"] if s["use_magnetometer"]}
         chains = {sid: for_sensor(cal, replace(LIVE_FUSION, use_magnetometer=sid in mag))
                   for sid, cal in cals.items()}
@@ -177,8 +180,10 @@ class LiveSession:
 
     def __init__(self, *, profile_path: str, backend, user: str, console: Console,
                  events: EventStream, simulated_seed: int | None = None, hotkeys: bool = True,
-                 clock: Callable[[], float] = time.monotonic, devices: dict | None = None):
+                 clock: Callable[[], float] = time.monotonic, devices: dict | None = None,
+                 keep_simulated: bool = True):
         self.profile_path = profile_path
+        self.keep_simulated = keep_simulated
         self.clock = clock
         self.backend = backend
         self.user = user
@@ -188,7 +193,8 @@ class LiveSession:
         self.devices = devices or {}
         self.profile = schema.load(profile_path)
         self.built = build(self.profile, user=user, backend=backend, events=events,
-                           simulated_seed=simulated_seed, clock=clock, devices=self.devices)
+                           simulated_seed=simulated_seed, clock=clock, devices=self.devices,
+                           keep_simulated=keep_simulated)
         for note in self.built.notes:
             console.print(note, markup=False, highlight=False)
         self._want_hotkeys = hotkeys
@@ -298,6 +304,7 @@ class LiveSession:
             keep = old.same_stages(profile)
             new = build(profile, user=self.user, backend=self.backend, events=self.events,
                         simulated_seed=self.simulated_seed, clock=self.clock, devices=self.devices,
+                        keep_simulated=self.keep_simulated,
                         stages=(p.calibrator, p.fusion, p.angles, p.recognizer) if keep else None)
         except HmiError as exc:
             self.events(Event(EventKind.REJECTED, t, what="profile reload",
@@ -314,9 +321,11 @@ class LiveSession:
 def run_live(*, profile_path: str, source: Source, backend, user: str, console: Console,
              events: EventStream, seconds: float | None = None,
              simulated_seed: int | None = None, hotkeys: bool = True, view: bool = True,
-             stop=None, sinks=()) -> EventStream:
+             stop=None, sinks=(), on_session: Callable[[LiveSession], None] | None = None,
+             keep_simulated: bool = True) -> EventStream:
     """A :class:`LiveSession` on ``profile_path``, run on ``source``. A source that knows its
-    devices (a game controller) is opened first: their own calibrations go into the build."""
+    devices (a game controller) is opened first: their own calibrations go into the build.
+    ``on_session`` gets the session once it is built, before it runs (the workbench's view)."""
     devices = None
     if hasattr(source, "devices"):
         source.open()  # opening again in the stream loop does nothing
@@ -324,8 +333,10 @@ def run_live(*, profile_path: str, source: Source, backend, user: str, console: 
     try:
         session = LiveSession(profile_path=profile_path, backend=backend, user=user,
                               console=console, events=events, simulated_seed=simulated_seed,
-                              hotkeys=hotkeys, devices=devices)
+                              hotkeys=hotkeys, devices=devices, keep_simulated=keep_simulated)
     except BaseException:
         source.close()
         raise
+    if on_session is not None:
+        on_session(session)
     return session.run(source, seconds=seconds, view=view, stop=stop, sinks=sinks)

@@ -40,10 +40,13 @@ def latest_rom(user: str, site: str, rom_file: str = "latest") -> tuple[dict, st
                        "again, or set [sensitivity] scale_from_rom = false") from None
 
 
-def calibrations_for(profile: dict, paths: dict, simulated_seed: int | None, devices: dict):
+def calibrations_for(profile: dict, paths: dict, simulated_seed: int | None, devices: dict,
+                     keep_simulated: bool = True):
     """Each sensor's calibration: its file; for a device that calibrates itself (a game
     controller), its own calibration when there is no file yet (kept as the file's start when
-    the profile names one); on the simulator, one made on the simulated rigs."""
+    the profile names one); on the simulator, one made on the simulated rigs (kept too, unless
+    ``keep_simulated`` is false: the workbench's simulated runs leave a real user's files
+    alone)."""
     from hmi.calibration import calibration_file as cf
     from hmi.files import atomic_write
 
@@ -71,7 +74,7 @@ def calibrations_for(profile: dict, paths: dict, simulated_seed: int | None, dev
             where = path or "(no calibration named in [[sensors]])"
             raise HmiError(f"sensor {sid} has no calibration at {where}: calibrate it (hmi "
                            "calibrate), or set its calibration file in the profile")
-        if path is not None:  # kept, as a clinic would keep it; never replaces a file
+        if path is not None and (device is not None or keep_simulated):  # kept, as a clinic would keep it
             path.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(str(path), [json.dumps(cals[sid].to_dict(), indent=2) + "\n"])
             notes.append(f"{what}, saved {path}")

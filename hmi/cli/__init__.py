@@ -11,14 +11,14 @@ import sys
 from rich.console import Console
 
 from hmi import __version__
-from hmi.cli import calibrate, fusion, gait, live, profiles, recognition, streams
+from hmi.cli import calibrate, fusion, gait, live, profiles, recognition, streams, ui
 from hmi.errors import HmiError, SessionCut
 
 DESCRIPTION = """\
 wisp-hmi turns small body movements, measured by WISP inertial sensors, into keyboard and
 mouse input. Each job below has its own help: hmi JOB --help."""
 
-FAMILIES = (live, streams, calibrate, fusion, gait, recognition, profiles)
+FAMILIES = (live, streams, calibrate, fusion, gait, recognition, profiles, ui)
 
 
 def build_parser() -> argparse.ArgumentParser:

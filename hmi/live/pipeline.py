@@ -79,6 +79,8 @@ class LivePipeline:
             {s.model_sensor} | ({s.pointer_sensor} if s.pointer_sensor is not None else set()))
         """The sensors actions depend on: processed packet by packet, watched for dropouts."""
         self._background: dict[int, list] = {}
+        self.latest_angles: dict[int, object] = {}
+        """Each sensor's latest :class:`~hmi.fusion.body.AngleBlock`, for a live view to read."""
 
     def process(self, batch: StreamBatch) -> None:
         for gap in batch.gaps:
@@ -138,6 +140,8 @@ class LivePipeline:
         fused = self.fusion.process(cal)
         angles = self.angles.process(fused)
         sid, s = block.sensor_id, self.settings
+        if angles is not None:
+            self.latest_angles[sid] = angles
         events = []
         if sid == s.model_sensor and self.recognizer is not None:
             events = self.recognizer.process(cal.t_s, np.hstack([cal.acc_mps2, cal.gyro_dps]))

@@ -40,7 +40,12 @@ def show(path: str) -> list[str]:
 
 def diff(a: str, b: str) -> list[str]:
     """``hmi profile diff``: the settings that differ between two profiles."""
-    fa, fb = flatten(load(a)), flatten(load(b))
+    return diff_profiles(load(a), load(b))
+
+
+def diff_profiles(a: dict, b: dict) -> list[str]:
+    """The settings that differ between two validated profiles, one line each."""
+    fa, fb = flatten(a), flatten(b)
     lines = []
     for key in sorted(set(fa) | set(fb)):
         if fa.get(key, "<absent>") != fb.get(key, "<absent>"):
@@ -55,6 +60,49 @@ def _parse_value(text: str):
         return text  # a bare word: a string
 
 
+def changed_text(text: str, path: str, changes: list[tuple[str, object]]) -> str:
+    """The profile text with each (dotted field, value) set - ``pointer.gain_px_per_deg``,
+    ``bindings[0].key``, or ``bindings`` with a whole list of tables - keeping its comments and
+    layout; validated (raises :class:`ProfileError` naming the field) before it is returned."""
+    doc = tomlkit.parse(text)
+    for dotted, value in changes:
+        steps = dotted.split(".")
+        if steps == ["bindings"]:
+            if not isinstance(value, list) or not all(isinstance(b, dict) for b in value):
+                raise ProfileError("bindings must be a list of tables (gesture, action, ...)")
+            aot = tomlkit.aot()
+            for binding in value:
+                table = tomlkit.table()
+                table.update({k: v for k, v in binding.items() if v is not None})
+                aot.append(table)
+            doc["bindings"] = aot
+            continue
+        node = doc
+        for step in steps[:-1]:
+            m = _STEP.match(step)
+            if not m or m.group(1) not in SECTIONS:
+                raise ProfileError(f"{dotted}: {step!r} is not a section; sections: "
+                                   f"{', '.join(s for s in SECTIONS if s)}")
+            name, index = m.group(1), m.group(2)
+            if index is not None:
+                items = node.get(name)
+                if items is None or int(index) >= len(items):
+                    raise ProfileError(f"{dotted}: there is no {name}[{index}] in {path}")
+                node = items[int(index)]
+            else:
+                if name not in node:
+                    node[name] = tomlkit.table()
+                node = node[name]
+        node[steps[-1]] = value
+    out = tomlkit.dumps(doc)
+    try:
+        data = tomllib.loads(out)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"{path}: the change does not make valid TOML ({exc})") from None
+    validate(data, out, path)
+    return out
+
+
 def set_value(path: str, dotted: str, value_text: str,
               check: Callable[[dict], list[str]] | None = None) -> list[str]:
     """Set one field (e.g. pointer.gain_px_per_deg, bindings[0].key); the file keeps its
@@ -62,29 +110,10 @@ def set_value(path: str, dotted: str, value_text: str,
     ``check`` (the live session's own checks, given by the caller), whose notes are returned."""
     load(path)  # the file must be valid to begin with
     with open(path, encoding="utf-8") as fh:
-        doc = tomlkit.parse(fh.read())
-    steps = dotted.split(".")
-    node = doc
-    for step in steps[:-1]:
-        m = _STEP.match(step)
-        if not m or m.group(1) not in SECTIONS:
-            raise ProfileError(f"{dotted}: {step!r} is not a section; sections: "
-                               f"{', '.join(s for s in SECTIONS if s)}")
-        name, index = m.group(1), m.group(2)
-        if index is not None:
-            items = node.get(name)
-            if items is None or int(index) >= len(items):
-                raise ProfileError(f"{dotted}: there is no {name}[{index}] in {path}")
-            node = items[int(index)]
-        else:
-            if name not in node:
-                node[name] = tomlkit.table()
-            node = node[name]
+        text = fh.read()
     value = _parse_value(value_text)
-    old = node.get(steps[-1], "<default>")
-    node[steps[-1]] = value
-    text = tomlkit.dumps(doc)
-    changed = validate(tomllib.loads(text), text, path)  # raises before anything is written
-    notes = check(changed) if check is not None else []
+    old = flatten(tomllib.loads(text)).get(dotted, "<default>")
+    text = changed_text(text, path, [(dotted, value)])  # raises before anything is written
+    notes = check(validate(tomllib.loads(text), text, path)) if check is not None else []
     replace_keeping_previous(path, [text])  # the version it replaced stays as PATH.bak
     return [f"{dotted}: {old!r} -> {value!r} in {path}", *notes]

@@ -1,0 +1,280 @@
+"""The workbench's gesture jobs for one user: a guided recording session (the same
+:func:`~hmi.app.guided.run_record_gestures` as ``hmi record-gestures``), the takes it left
+(listed with a trace and the checks' warnings; delete or relabel), training in a child process
+(``hmi train``: the runtime never imports torch; its progress lines shown, cancel-able) and the
+evaluation of the model it made (``hmi evaluate``'s figures).
+
+One job at a time; every job's lines are kept for the page. The dataset is the user's
+``recordings/gestures`` folder, the models go to the user's ``models`` folder under new names.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+
+import numpy as np
+from rich.console import Console
+
+from hmi.app.data_home import user_paths
+from hmi.errors import HmiError
+
+_LABEL = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
+_TRACE_POINTS = 120
+
+
+class GestureJobs:
+    """Record, list, train and evaluate for one user (at most one job running)."""
+
+    def __init__(self, user: str):
+        self.user = user
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._child: subprocess.Popen | None = None
+        self._cancelled = False
+        self.job: dict | None = None
+        self.lines: deque[str] = deque(maxlen=400)
+        self.evaluation: dict | None = None
+
+    @property
+    def dataset(self) -> str:
+        return str(user_paths(self.user).ensure("recordings") / "gestures")
+
+    def status(self) -> dict | None:
+        with self._lock:  # never between a new job and its thread's start
+            if self.job is None:
+                return None
+            return {**self.job, "running": self.busy, "lines": list(self.lines)[-40:]}
+
+    @property
+    def busy(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def _start(self, kind: str, target, *args) -> dict:
+        with self._lock:
+            if self.busy:
+                raise HmiError(f"a {self.job['kind']} job runs: wait for it or cancel it")
+            self.lines.clear()
+            self._cancelled = False
+            self.job = {"kind": kind, "started_s": round(time.time(), 3), "result": None, "error": None}
+            self._thread = threading.Thread(target=self._guarded, args=(target, *args), daemon=True,
+                                            name=f"wisp-hmi {kind}")
+            self._thread.start()
+        return self.status()
+
+    def _guarded(self, target, *args) -> None:
+        try:
+            self.job["result"] = target(*args)
+        except HmiError as exc:
+            self.job["error"] = str(exc)
+        except Exception as exc:  # noqa: BLE001 - shown on the page, the job ends
+            self.job["error"] = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.job["ended_s"] = round(time.time(), 3)
+
+    def wait(self, timeout_s: float) -> None:
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
+    def cancel(self) -> None:
+        """End a training child (the model is not written) or stop a recording."""
+        self._cancelled = True
+        child = self._child
+        if child is not None and child.poll() is None:
+            child.terminate()
+        if self._stop_recording is not None:
+            self._stop_recording.set()
+
+    _stop_recording: threading.Event | None = None
+
+    # recording -------------------------------------------------------------------------------
+    def record(self, gestures: list[str], takes: int, *, simulate: bool, source: str | None,
+               cal: str | None, sensor: int, seed: int = 1, fast: bool = False) -> dict:
+        """A guided session (prompts as lines), its takes kept when they pass the checks."""
+        from hmi.recognition.recording_session import schedule
+
+        if not gestures or "rest" in gestures or len(set(gestures)) != len(gestures):
+            raise HmiError("name the gestures to record, each once (rest is recorded anyway)")
+        for name in gestures:
+            self._check_label(name)
+        if not 1 <= takes <= 20:
+            raise HmiError(f"{takes} takes: record between 1 and 20 of each gesture")
+        if simulate:
+            from hmi.simulator.gestures import GESTURES
+
+            unknown = [g for g in gestures if g not in GESTURES]
+            if unknown:
+                raise HmiError(f"the simulated user cannot perform {', '.join(unknown)}: choose from "
+                               f"{', '.join(GESTURES)}")
+        slots = schedule(gestures, takes)
+        return self._start("record", self._record, slots, simulate, source, cal, sensor, seed, fast)
+
+    def _record(self, slots, simulate, source_url, cal, sensor, seed, fast) -> list[str]:
+        from hmi.app.guided import run_record_gestures, session_source_and_calibration
+
+        def simulated():
+            from hmi.simulator.guided_users import simulated_recording_source
+
+            return simulated_recording_source(seed=seed, sensor=sensor, slots=slots, realtime=not fast)
+
+        source, calibration = session_source_and_calibration(
+            source_url=source_url, cal_path=cal, simulate=simulate, seed=seed, sensor=sensor,
+            simulated=simulated)
+
+        def review(label, index, faults, warnings):
+            self.lines.append(f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
+                              + (" - dropped" if faults else ""))
+            return "delete" if faults else "keep"
+
+        os.makedirs(self.dataset, exist_ok=True)
+        lines = run_record_gestures(source=source, sensor=sensor, calibration=calibration, slots=slots,
+                                    folder=self.dataset, review=review,
+                                    console=Console(file=_Into(self.lines), width=200))
+        self.lines.extend(lines)
+        return lines
+
+    # the takes -------------------------------------------------------------------------------
+    def _check_label(self, name: str) -> str:
+        if not _LABEL.match(name or ""):
+            raise HmiError(f"gesture name {name!r}: use letters, digits, '_' or '-' (at most 32)")
+        return name
+
+    def _take_path(self, label: str, file: str) -> str:
+        self._check_label(label)
+        if os.path.basename(file) != file or not file.endswith(".csv"):
+            raise HmiError(f"{file!r} is not a take of the dataset: give its file name")
+        path = os.path.join(self.dataset, label, file)
+        if not os.path.isfile(path):
+            raise HmiError(f"no take {label}/{file}: the take list shows the ones there are")
+        return path
+
+    def takes(self) -> list[dict]:
+        """Every take of the dataset: label, file, length, a trace of its angular rate (deg/s,
+        at most 120 points) and the checks' problems."""
+        from hmi.recognition.dataset import read_csv_recording
+        from hmi.recognition.recording_session import movement_checks
+
+        out = []
+        if not os.path.isdir(self.dataset):
+            return out
+        for label in sorted(os.listdir(self.dataset)):
+            folder = os.path.join(self.dataset, label)
+            if not os.path.isdir(folder) or label == "streams":
+                continue
+            for file in sorted(os.listdir(folder)):
+                if not file.endswith(".csv"):
+                    continue
+                try:
+                    rec = read_csv_recording(os.path.join(folder, file), None)
+                except HmiError as exc:
+                    out.append({"label": label, "file": file, "problems": [str(exc)], "trace": []})
+                    continue
+                gyro = [i for i, c in enumerate(rec.channels) if c.startswith("gyro_")]
+                rate = np.linalg.norm(rec.x[:, gyro], axis=1) if gyro else np.zeros(len(rec.t_s))
+                step = max(1, len(rate) // _TRACE_POINTS)
+                problems = movement_checks(rec.t_s, rec.x[:, gyro]) if gyro and label != "rest" else []
+                out.append({"label": label, "file": file, "seconds": round(float(rec.t_s[-1] - rec.t_s[0]), 2),
+                            "trace": [round(float(v), 1) for v in rate[::step]], "problems": problems})
+        return out
+
+    def delete_take(self, label: str, file: str) -> None:
+        """The take leaves the dataset (moved into ``.deleted``, so a mistaken click loses
+        nothing)."""
+        path = self._take_path(label, file)
+        bin_ = os.path.join(self.dataset, ".deleted", label)
+        os.makedirs(bin_, exist_ok=True)
+        shutil.move(path, os.path.join(bin_, file))
+
+    def relabel_take(self, label: str, file: str, new_label: str) -> None:
+        path = self._take_path(label, file)
+        folder = os.path.join(self.dataset, self._check_label(new_label))
+        target = os.path.join(folder, file)
+        if os.path.exists(target):
+            raise HmiError(f"{new_label} has a take named {file} already: delete one of them first")
+        os.makedirs(folder, exist_ok=True)
+        os.replace(path, target)
+
+    # training and evaluation -----------------------------------------------------------------
+    def train(self, *, seed: int = 0, epochs: int | None = None, members: int | None = None) -> dict:
+        """``hmi train`` on the dataset in a child process; its progress lines kept."""
+        import importlib.util
+
+        if importlib.util.find_spec("torch") is None:
+            raise HmiError("training needs PyTorch: pip install 'wisp-hmi[training]' (CPU: torch==2.13.0)")
+        folder = user_paths(self.user).ensure("models")
+        out = str(folder / time.strftime("gestures-%Y%m%d-%H%M%S.onnx"))
+        argv = [sys.executable, "-P", "-m", "training.train", "--data", self.dataset, "--out", out,
+                "--seed", str(seed)]
+        argv += ["--epochs", str(epochs)] if epochs else []
+        argv += ["--members", str(members)] if members else []
+        return self._start("train", self._train, argv, out)
+
+    def _train(self, argv: list[str], out: str) -> dict:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self._child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                       text=True, env=env)
+        try:
+            for line in self._child.stdout:
+                self.lines.append(line.rstrip())
+            code = self._child.wait()
+        finally:
+            self._child = None
+        if self._cancelled:
+            raise HmiError("training cancelled: no model written")
+        if code != 0:
+            last = next((ln for ln in reversed(self.lines) if ln.strip()), "failed")
+            raise HmiError(last.removeprefix("hmi train: "))
+        result = {"model": out, "model_name": os.path.relpath(out, user_paths(self.user).folder)}
+        self.evaluation = self.evaluate(out)
+        result["evaluation"] = self.evaluation
+        return result
+
+    def models(self) -> list[dict]:
+        """The models a profile can name: the bundled one (``default``) and the user's own,
+        newest first, each with its gestures."""
+        from hmi import bundled
+        from hmi.recognition.onnx_model import GestureModel
+
+        out = []
+        folder = user_paths(self.user).folder
+        for path in [*sorted((folder / "models").glob("*.onnx"), reverse=True), bundled.model_path()]:
+            try:
+                labels = [x for x in GestureModel(str(path)).labels if x != "rest"]
+            except HmiError:
+                continue  # a model this wisp-hmi cannot read is not offered
+            name = "default" if path == bundled.model_path() else str(path.relative_to(folder))
+            out.append({"path": name, "labels": labels})
+        return out
+
+    def evaluate(self, model_path: str) -> dict:
+        """``hmi evaluate``'s figures for a model on the dataset (takes and streams)."""
+        from hmi.recognition.dataset import load_dataset
+        from hmi.recognition.evaluation import evaluate_streams, evaluate_takes
+        from hmi.recognition.onnx_model import GestureModel
+
+        model = GestureModel(model_path)
+        data = load_dataset(self.dataset, min_takes=1)
+        return {**evaluate_takes(model, data), **evaluate_streams(model, data)}
+
+
+class _Into:
+    """A console file whose lines go into a deque (the job's lines for the page)."""
+
+    def __init__(self, lines: deque):
+        self._lines = lines
+        self._partial = ""
+
+    def write(self, text: str) -> int:
+        self._partial += text
+        *done, self._partial = self._partial.split("\n")
+        self._lines.extend(d for d in done if d.strip())
+        return len(text)
+
+    def flush(self) -> None:
+        pass

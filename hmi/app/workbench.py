@@ -1,0 +1,80 @@
+"""What the workbench (``hmi ui``) works on for one user: the live runner, the profile store with
+its trial, the gesture jobs. The web layer holds one :class:`Workbench` and calls these, the
+same functions the commands call."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hmi import __version__
+from hmi.app.gesture_jobs import GestureJobs
+from hmi.app.live_runner import LiveRunner
+from hmi.app.profile_store import ProfileStore
+from hmi.app.profile_trial import ProfileTrial
+
+DEFAULT_TRIAL_S = 30.0
+
+
+@dataclass
+class Workbench:
+    """One user's workbench. ``trial_s``: how long a change runs on trial before it reverts."""
+
+    user: str
+    screen_px: tuple[int, int] = (1920, 1080)
+    trial_s: float = DEFAULT_TRIAL_S
+    runner: LiveRunner = field(init=False)
+    profiles: ProfileStore = field(init=False)
+    trial: ProfileTrial = field(init=False)
+    gestures: GestureJobs = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.dry_run = _Lines()
+        self.runner = LiveRunner(self.user, self._open_backend)
+        self.profiles = ProfileStore(self.user, self.screen_px)
+        self.trial = ProfileTrial(self.profiles)
+        self.gestures = GestureJobs(self.user)
+
+    def _open_backend(self, name: str):
+        """The run's output: dry-run keeps its lines for the page (what would have fired)."""
+        from hmi.output.choose import open_output
+
+        if name == "dry-run":
+            from hmi.output.dry_run import DryRunOutput
+
+            self.dry_run.lines.clear()
+            return DryRunOutput(self.dry_run, screen_px=self.screen_px, moves=False)
+        return open_output(name, screen_px=self.screen_px)
+
+    def status(self) -> dict:
+        live = self.runner.status()
+        live["output_lines"] = list(self.dry_run.lines)[-30:]
+        return {"version": __version__, "user": self.user, "live": live,
+                "trial": self.trial.status(), "trial_last": self.trial.last,
+                "trial_s": self.trial_s, "jobs": self.gestures.status()}
+
+    def close(self) -> None:
+        """Everything released and nothing left on trial: the runner stops (keys released on
+        its way out), a change on trial reverts, a training child is ended."""
+        try:
+            self.runner.stop()
+        finally:
+            try:
+                self.trial.close()
+            finally:
+                self.gestures.cancel()
+
+
+class _Lines:
+    """The dry-run backend's lines, kept (the last few hundred) for the page."""
+
+    def __init__(self, keep: int = 300):
+        from collections import deque
+
+        self.lines = deque(maxlen=keep)
+
+    def write(self, text: str) -> None:
+        if text.strip():
+            self.lines.append(text.strip())
+
+    def flush(self) -> None:
+        pass
