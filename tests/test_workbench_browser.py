@@ -18,7 +18,7 @@ from tests.test_workbench_server import free_port, start_ui, stop_ui
 CHROMIUM = "/usr/bin/chromium"
 AXE = Path(__file__).parent / "web_vendor" / "axe.min.js"
 ARTIFACTS = Path(__file__).parent.parent / "build" / "test-artifacts" / "workbench"
-PAGES = ("live", "run", "profile", "gestures")
+PAGES = ("live", "run", "profile", "gestures", "calibration", "rom", "gait")
 
 playwright_api = pytest.importorskip("playwright.sync_api")
 if not os.path.exists(CHROMIUM):
@@ -117,6 +117,18 @@ def test_2_train_with_progress_then_see_the_evaluation(page):
     assert "Confusion matrix" in evaluation and "False triggers in the rest recordings" in evaluation
     assert re.search(r"accuracy on the takes it was trained on \d+\.\d %", evaluation)
     shot(page, "gestures-trained")
+
+
+def test_2b_a_cancelled_training_writes_no_model(page, ui):
+    models = ui["home"] / "users" / "default" / "models"
+    before = sorted(p.name for p in models.glob("*.onnx"))
+    go(page, "gestures")
+    page.fill("#train-epochs", "200")
+    page.click("#train")
+    until(page, lambda: "training:" in page.inner_text("#joblines"), 120, "a training progress line")
+    page.click("#cancel")
+    until(page, lambda: "training cancelled: no model written" in page.inner_text("#message"), 30, "the cancel")
+    assert sorted(p.name for p in models.glob("*.onnx")) == before
 
 
 def _open_copy(page, name: str) -> None:
@@ -239,6 +251,53 @@ def test_6_try_it_live_with_no_output(page):
     until(page, lambda: "not running" in page.inner_text("#mode"), 15, "the emergency stop")
     go(page, "run")
     shot(page, "run")
+
+
+def _images_loaded(page, selector: str) -> int:
+    return page.eval_on_selector_all(selector, "imgs => imgs.filter(i => i.complete && i.naturalWidth > 0).length")
+
+
+def test_7_calibrate_every_step_on_the_simulated_rigs_then_the_report(page):
+    go(page, "calibration")
+    page.check("#cal-simulate")
+    for step in ("accel", "gyro", "mag"):
+        page.click(f".cal-run[data-step={step}]")
+        verdict = f"#cal-steps tr[data-step={step}] .verdict"
+        until(page, lambda verdict=verdict: page.inner_text(verdict) == "within its limit", 120, f"the {step} fit")
+    coverage = page.inner_text("#cal-coverage")
+    assert "18 still poses" in coverage and "magnetic north" in coverage and "not covered" not in coverage
+    page.click("#cal-report")
+    until(page, lambda: _images_loaded(page, "#cal-plots img") == 3, 120, "the report's plots")
+    shot(page, "calibration")
+
+
+def test_8_range_of_motion_twice_the_newest_beside_the_one_before(page):
+    go(page, "rom")
+    page.select_option("#rom-site", "head")
+    page.check("#rom-simulate")
+    page.check("#rom-fast")
+    for n in (1, 2):
+        page.fill("#rom-seed", str(n))
+        page.click("#rom-start")
+        until(page, lambda n=n: page.locator("#rom-sessions tbody tr").count() == n, 120, f"session {n}")
+        page.wait_for_timeout(1100)  # the session files are named by the second
+    assert "turn" in page.inner_text("#rom-sessions") and "yes" in page.inner_text("#rom-sessions")
+    until(page, lambda: _images_loaded(page, "#rom-plots img") == 2, 20, "the two plots")
+    shot(page, "rom")
+
+
+def test_9_gait_sessions_over_days_with_their_plots(page):
+    go(page, "gait")
+    page.check("#gait-simulate")
+    for n in (1, 2):
+        page.fill("#gait-seed", str(n))
+        page.click("#gait-start")
+        until(page, lambda n=n: page.locator("#gait-sessions tbody tr").count() == n, 120, f"walk {n}")
+        page.wait_for_timeout(1100)
+    cadence = float(page.locator("#gait-sessions tbody tr").first.locator("td").nth(3).inner_text())
+    assert 60 < cadence < 160
+    assert page.locator("#plot-cadence canvas").count() == 1 and page.locator("#plot-stride canvas").count() == 1
+    shot(page, "gait")
 
 
 def test_every_page_loads_without_a_console_message_of_any_error(browser, ui):

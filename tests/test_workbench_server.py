@@ -216,3 +216,43 @@ def test_two_tabs_editing_one_profile_get_a_conflict_not_a_lost_edit(ui):
     assert now["profile"]["pointer"]["dead_zone_dps"] == 4.0
     r = httpx.put(ui["base"] + "/api/profiles/tabs", headers=ui["auth"], content=b"not json")
     assert r.status_code == 400 and r.json()["error"] == "the request body is not JSON"
+
+
+def test_only_files_inside_the_users_folder_are_shown(ui):
+    for path in ("..%2F..%2Fetc%2Fpasswd", "%2Fetc%2Fpasswd", "profiles/tabs.toml", "no-such.png"):
+        r = httpx.get(ui["base"] + "/api/files/" + path, headers=ui["auth"])
+        assert r.status_code == 404, path
+        assert "error" in r.json()
+
+
+def test_the_guided_jobs_refuse_what_they_cannot_do_before_starting(ui):
+    post = lambda path, body: httpx.post(ui["base"] + path, headers=ui["auth"], json=body)  # noqa: E731
+    r = post("/api/calibration/7/gyro", {"simulate": True})
+    assert r.status_code == 400 and "calibrate the accelerometer first" in r.json()["error"]
+    r = post("/api/calibration/7/accel", {"recording": "/etc/passwd"})
+    assert r.status_code == 400 and "absolute path" in r.json()["error"]
+    r = post("/api/calibration/7/accel", {"recording": "../../x.csv"})
+    assert r.status_code == 400 and "leaves the user's data folder" in r.json()["error"]
+    r = post("/api/calibration/7/level", {"simulate": True})
+    assert r.status_code == 400 and "no calibration step 'level'" in r.json()["error"]
+    r = post("/api/rom", {"site": "knee", "simulate": True})
+    assert r.status_code == 400 and "knee" in r.json()["error"]
+    r = post("/api/gait", {"site": "head", "simulate": True})
+    assert r.status_code == 400 and "foot or a shank" in r.json()["error"]
+    r = post("/api/gestures/record", {"gestures": "nod,nod", "simulate": True})
+    assert r.status_code == 400 and "each once" in r.json()["error"]
+    assert httpx.get(ui["base"] + "/api/status", headers=ui["auth"]).json()["jobs"] is None
+
+
+def test_a_live_rotation_that_never_points_north_is_refused_and_nothing_is_stored(ui):
+    post = lambda path, body: httpx.post(ui["base"] + path, headers=ui["auth"], json=body)  # noqa: E731
+    assert post("/api/calibration/1/mag", {"source": "sim:?wisps=1", "seconds": 2}).status_code == 400
+    r = post("/api/calibration/1/mag", {"source": "sim:?wisps=1", "seconds": 6})
+    assert r.status_code == 200, r.text
+    status = _wait(ui, lambda s: s["jobs"] and not s["jobs"]["running"], 60)
+    job = status["jobs"]
+    assert job["kind"] == "calibrate mag"
+    assert any("closest to north" in line for line in job["lines"])  # the coverage as it turned
+    assert "barely changed: rotate until that axis has pointed north and south" in job["error"]
+    assert not (ui["home"] / "users" / "default" / "calibrations" / "wisp-1.json").exists()
+    assert list((ui["home"] / "users" / "default" / "recordings" / "calibration").glob("*mag-rotation*.csv"))

@@ -4,7 +4,7 @@
 (``hmi train``: the runtime never imports torch; its progress lines shown, cancel-able) and the
 evaluation of the model it made (``hmi evaluate``'s figures).
 
-One job at a time; every job's lines are kept for the page. The dataset is the user's
+Jobs run one at a time (:class:`~hmi.app.background.JobRunner`). The dataset is the user's
 ``recordings/gestures`` folder, the models go to the user's ``models`` folder under new names.
 """
 
@@ -17,11 +17,11 @@ import subprocess
 import sys
 import threading
 import time
-from collections import deque
 
 import numpy as np
 from rich.console import Console
 
+from hmi.app.background import JobRunner, LinesFile
 from hmi.app.data_home import user_paths
 from hmi.errors import HmiError
 
@@ -30,68 +30,17 @@ _TRACE_POINTS = 120
 
 
 class GestureJobs:
-    """Record, list, train and evaluate for one user (at most one job running)."""
+    """Record, list, train and evaluate for one user, as jobs of ``jobs`` (the workbench's one
+    background job at a time)."""
 
-    def __init__(self, user: str):
+    def __init__(self, user: str, jobs: JobRunner):
         self.user = user
-        self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
-        self._child: subprocess.Popen | None = None
-        self._cancelled = False
-        self.job: dict | None = None
-        self.lines: deque[str] = deque(maxlen=400)
+        self.jobs = jobs
         self.evaluation: dict | None = None
 
     @property
     def dataset(self) -> str:
         return str(user_paths(self.user).ensure("recordings") / "gestures")
-
-    def status(self) -> dict | None:
-        with self._lock:  # never between a new job and its thread's start
-            if self.job is None:
-                return None
-            return {**self.job, "running": self.busy, "lines": list(self.lines)[-40:]}
-
-    @property
-    def busy(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
-
-    def _start(self, kind: str, target, *args) -> dict:
-        with self._lock:
-            if self.busy:
-                raise HmiError(f"a {self.job['kind']} job runs: wait for it or cancel it")
-            self.lines.clear()
-            self._cancelled = False
-            self.job = {"kind": kind, "started_s": round(time.time(), 3), "result": None, "error": None}
-            self._thread = threading.Thread(target=self._guarded, args=(target, *args), daemon=True,
-                                            name=f"wisp-hmi {kind}")
-            self._thread.start()
-        return self.status()
-
-    def _guarded(self, target, *args) -> None:
-        try:
-            self.job["result"] = target(*args)
-        except HmiError as exc:
-            self.job["error"] = str(exc)
-        except Exception as exc:  # noqa: BLE001 - shown on the page, the job ends
-            self.job["error"] = f"{type(exc).__name__}: {exc}"
-        finally:
-            self.job["ended_s"] = round(time.time(), 3)
-
-    def wait(self, timeout_s: float) -> None:
-        if self._thread is not None:
-            self._thread.join(timeout_s)
-
-    def cancel(self) -> None:
-        """End a training child (the model is not written) or stop a recording."""
-        self._cancelled = True
-        child = self._child
-        if child is not None and child.poll() is None:
-            child.terminate()
-        if self._stop_recording is not None:
-            self._stop_recording.set()
-
-    _stop_recording: threading.Event | None = None
 
     # recording -------------------------------------------------------------------------------
     def record(self, gestures: list[str], takes: int, *, simulate: bool, source: str | None,
@@ -113,7 +62,7 @@ class GestureJobs:
                 raise HmiError(f"the simulated user cannot perform {', '.join(unknown)}: choose from "
                                f"{', '.join(GESTURES)}")
         slots = schedule(gestures, takes)
-        return self._start("record", self._record, slots, simulate, source, cal, sensor, seed, fast)
+        return self.jobs.start("record", self._record, slots, simulate, source, cal, sensor, seed, fast)
 
     def _record(self, slots, simulate, source_url, cal, sensor, seed, fast) -> list[str]:
         from hmi.app.guided import run_record_gestures, session_source_and_calibration
@@ -128,15 +77,17 @@ class GestureJobs:
             simulated=simulated)
 
         def review(label, index, faults, warnings):
-            self.lines.append(f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
+            self.jobs.lines.append(f"{label} take {index + 1}: " + ("; ".join(faults + warnings) or "good")
                               + (" - dropped" if faults else ""))
             return "delete" if faults else "keep"
 
         os.makedirs(self.dataset, exist_ok=True)
+        stop = threading.Event()
+        self.jobs.on_cancel(stop.set)
         lines = run_record_gestures(source=source, sensor=sensor, calibration=calibration, slots=slots,
-                                    folder=self.dataset, review=review,
-                                    console=Console(file=_Into(self.lines), width=200))
-        self.lines.extend(lines)
+                                    folder=self.dataset, review=review, stop=stop,
+                                    console=Console(file=LinesFile(self.jobs.lines), width=200))
+        self.jobs.lines.extend(lines)
         return lines
 
     # the takes -------------------------------------------------------------------------------
@@ -213,22 +164,19 @@ class GestureJobs:
                 "--seed", str(seed)]
         argv += ["--epochs", str(epochs)] if epochs else []
         argv += ["--members", str(members)] if members else []
-        return self._start("train", self._train, argv, out)
+        return self.jobs.start("train", self._train, argv, out)
 
     def _train(self, argv: list[str], out: str) -> dict:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self._child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                       text=True, env=env)
-        try:
-            for line in self._child.stdout:
-                self.lines.append(line.rstrip())
-            code = self._child.wait()
-        finally:
-            self._child = None
-        if self._cancelled:
+        child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        self.jobs.on_cancel(lambda: child.poll() is None and child.terminate())
+        for line in child.stdout:
+            self.jobs.lines.append(line.rstrip())
+        code = child.wait()
+        if self.jobs.cancelled:
             raise HmiError("training cancelled: no model written")
         if code != 0:
-            last = next((ln for ln in reversed(self.lines) if ln.strip()), "failed")
+            last = next((ln for ln in reversed(self.jobs.lines) if ln.strip()), "failed")
             raise HmiError(last.removeprefix("hmi train: "))
         result = {"model": out, "model_name": os.path.relpath(out, user_paths(self.user).folder)}
         self.evaluation = self.evaluate(out)
@@ -261,20 +209,3 @@ class GestureJobs:
         model = GestureModel(model_path)
         data = load_dataset(self.dataset, min_takes=1)
         return {**evaluate_takes(model, data), **evaluate_streams(model, data)}
-
-
-class _Into:
-    """A console file whose lines go into a deque (the job's lines for the page)."""
-
-    def __init__(self, lines: deque):
-        self._lines = lines
-        self._partial = ""
-
-    def write(self, text: str) -> int:
-        self._partial += text
-        *done, self._partial = self._partial.split("\n")
-        self._lines.extend(d for d in done if d.strip())
-        return len(text)
-
-    def flush(self) -> None:
-        pass

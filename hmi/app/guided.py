@@ -32,9 +32,10 @@ def _no_samples(result, sensor: int) -> HmiError:
 
 
 def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: str,
-                           console: Console) -> str:
+                           console: Console, stop=None) -> str:
     """Read one WISP while the user rotates it, showing per axis how close it has come to
-    magnetic north; then save what was read as a recording for ``hmi calibrate mag``."""
+    magnetic north; then save what was read as a recording for ``hmi calibrate mag``.
+    ``stop`` (a threading.Event) ends the rotation early, as Ctrl-C does."""
     from hmi.calibration.magnetometer import MinMaxCalibrator
     from hmi.calibration.recording_csv import write_recording_csv
     from hmi.io.recording import join_blocks
@@ -60,7 +61,7 @@ def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: st
     console.print(f"rotate WISP {sensor}: point each axis north and south (the field dips "
                   "steeply), then tumble it; Ctrl-C when every axis says ok")
     stream(source, console=console, title="magnetometer coverage", seconds=seconds,
-           sinks=[collect], render=render)
+           sinks=[collect], render=render, stop=stop)
     if not blocks:
         raise SourceError(f"no samples of sensor {sensor} arrived from {url}: check the "
                           "sensor id (hmi demo shows the ids) and that it is switched on")
@@ -70,9 +71,9 @@ def run_calibrate_mag_live(*, url: str, sensor: int, seconds: float, csv_out: st
 
 
 def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: str,
-            console: Console) -> list[str]:
+            console: Console, stop=None) -> list[str]:
     """The guided ROM session: prompts by phase, then alignment, neutral, ranges; stored
-    with the user's data."""
+    with the user's data. ``stop`` (a threading.Event) ends it early, as Ctrl-C does."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.fusion.body import AnatomicalAngles, BodySite, align_from_guided_step
     from hmi.fusion.orientation import FusionStage
@@ -99,7 +100,7 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
         return f"[{phase.name}] {phase.prompt} ({left:4.1f} s)"
 
     result = stream(source, console=console, title="range of motion", sinks=[collect],
-                    render=render, seconds=sum(p.duration_s for p in phases) + 5.0)
+                    render=render, seconds=sum(p.duration_s for p in phases) + 5.0, stop=stop)
     if not got:
         raise _no_samples(result, sensor)
     t_s = np.concatenate([o.t_s for _, o in got])
@@ -139,10 +140,11 @@ def run_rom(*, source: Source, sensor: int, site_name: str, calibration, user: s
 
 
 def run_record_gestures(*, source: Source, sensor: int, calibration, slots, folder: str,
-                        review, console: Console) -> list[str]:
+                        review, console: Console, stop=None) -> list[str]:
     """Record a guided session into a dataset folder; ``review(label, index, faults,
     warnings)`` returns 'keep', 'delete' or a new label for each take (faults: the take is
-    unusable as recorded; warnings: it may not be what was meant)."""
+    unusable as recorded; warnings: it may not be what was meant). ``stop`` (a
+    threading.Event) ends it early, as Ctrl-C does: the complete takes are kept."""
     from hmi.calibration.apply import StreamCalibrator
     from hmi.recognition.recording_session import (
         complete_slots,
@@ -165,7 +167,7 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
         return prompt_at(slots, now - start["t"]) if "t" in start else f"waiting for WISP {sensor}"
 
     result = stream(source, console=console, title="recording gestures", sinks=[collect],
-                    render=render, seconds=slots[-1].start_s + slots[-1].duration_s + 5.0)
+                    render=render, seconds=slots[-1].start_s + slots[-1].duration_s + 5.0, stop=stop)
     if not got:
         raise _no_samples(result, sensor)
     t = np.concatenate([b.t_s for b in got])
@@ -199,6 +201,25 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
                          "complete ones above are kept (record the rest in a new session)", lines,
                          result.interrupted)
     return lines
+
+
+def rom_source_and_calibration(*, site_name: str, sensor: int, seed: int, simulate: bool,
+                               source_url: str | None, cal_path: str | None, realtime: bool = True):
+    """The source and calibration of a range-of-motion session: with ``simulate`` a simulated
+    user who follows the session's phases (reaching 50, 35 and 25 degrees), else the source."""
+    from hmi.fusion.body import BodySite
+    from hmi.fusion.rom import protocol
+
+    site = BodySite.named(site_name)
+
+    def simulated():
+        from hmi.simulator.guided_users import simulated_rom_source
+
+        return simulated_rom_source(seed=seed, sensor=sensor, site=site, phases=protocol(site.angle_names),
+                                    reach_deg=(50.0, 35.0, 25.0), realtime=realtime)[0]
+
+    return session_source_and_calibration(source_url=source_url, cal_path=cal_path, simulate=simulate,
+                                          seed=seed, sensor=sensor, simulated=simulated)
 
 
 def session_source_and_calibration(*, source_url: str | None, cal_path: str | None,

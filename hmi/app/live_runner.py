@@ -81,7 +81,11 @@ class LiveRunner:
             path = resolve_profile(request.profile, self.user)
             schema.load(path)
             backend = self._backend_for(request.output)
-            source = open_source(request.source)
+            try:
+                source = open_source(request.source)
+            except BaseException:
+                backend.close()  # nothing left half-started
+                raise
             self._stop = threading.Event()
             self._commands.clear()
             self._monitor = StreamMonitor()

@@ -53,21 +53,11 @@ def fuse(args, _console) -> list[str]:
 
 
 def rom(args, console) -> list[str]:
-    from hmi.app.guided import run_rom, session_source_and_calibration
-    from hmi.fusion.rom import protocol
+    from hmi.app.guided import rom_source_and_calibration, run_rom
 
-    site = BodySite.named(args.site)
-
-    def simulated():
-        from hmi.simulator.guided_users import simulated_rom_source
-
-        return simulated_rom_source(seed=args.seed, sensor=args.sensor, site=site,
-                                    phases=protocol(site.angle_names),
-                                    reach_deg=(50.0, 35.0, 25.0), realtime=not args.fast)[0]
-
-    source, calibration = session_source_and_calibration(
-        source_url=args.source, cal_path=args.cal, simulate=args.simulate, seed=args.seed,
-        sensor=args.sensor, simulated=simulated)
+    source, calibration = rom_source_and_calibration(
+        site_name=args.site, sensor=args.sensor, seed=args.seed, simulate=args.simulate,
+        source_url=args.source, cal_path=args.cal, realtime=not args.fast)
     return run_rom(source=source, sensor=args.sensor, site_name=args.site,
                    calibration=calibration, user=args.user, console=console)
 

@@ -153,7 +153,7 @@ def routes(bench: Workbench) -> list:
     # gestures --------------------------------------------------------------------------------
     def takes(_):
         return {"dataset": bench.gestures.dataset, "takes": bench.gestures.takes(),
-                "job": bench.gestures.status()}
+                "job": bench.jobs.status()}
 
     def record(data):
         gestures = [g.strip() for g in need(data, "gestures").split(",") if g.strip()]
@@ -177,8 +177,42 @@ def routes(bench: Workbench) -> list:
         return {"models": bench.gestures.models()}
 
     def cancel(_):
-        bench.gestures.cancel()
-        return {"job": bench.gestures.status()}
+        bench.jobs.cancel()
+        return {"job": bench.jobs.status()}
+
+    # calibration, range of motion, gait ----------------------------------------------------
+    def calibration(_, sensor):
+        return bench.calibration.state(int(sensor))
+
+    def calibrate(data, sensor, step):
+        return bench.calibration.start(step, int(sensor), simulate=bool(data.get("simulate")),
+                                       recording=data.get("recording") or None, runs=data.get("runs") or None,
+                                       source=data.get("source") or None,
+                                       seconds=float(data.get("seconds") or 90.0), seed=int(data.get("seed", 1)))
+
+    def rom(_):
+        return {"sessions": bench.rom.sessions()}
+
+    def rom_start(data):
+        return bench.rom.start(sensor=int(data.get("sensor", 1)), site=need(data, "site"),
+                               simulate=bool(data.get("simulate")), source=data.get("source") or None,
+                               cal=data.get("cal") or None, fast=bool(data.get("fast")),
+                               seed=int(data.get("seed", 1)))
+
+    def gait(_):
+        return {"sessions": bench.gait.sessions()}
+
+    def gait_start(data):
+        return bench.gait.start(site=need(data, "site"), simulate=bool(data.get("simulate")),
+                                recording=data.get("recording") or None, cal=data.get("cal") or None,
+                                sensor=data.get("sensor"), seed=int(data.get("seed", 1)))
+
+    async def user_file(request: Request):
+        try:
+            path = await asyncio.to_thread(bench.user_file, request.path_params["path"])
+        except HmiError as exc:
+            return JSONResponse({"error": str(exc)}, status_code=404)
+        return FileResponse(path, headers={"Cache-Control": "no-store"})
 
     async def index(_request):
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
@@ -223,8 +257,15 @@ def routes(bench: Workbench) -> list:
         Route("/api/gestures/takes/delete", sync(take_delete, body=True), methods=post),
         Route("/api/gestures/takes/relabel", sync(take_relabel, body=True), methods=post),
         Route("/api/gestures/train", sync(train, body=True), methods=post),
-        Route("/api/gestures/cancel", sync(cancel), methods=post),
+        Route("/api/jobs/cancel", sync(cancel), methods=post),
         Route("/api/models", sync(models)),
+        Route("/api/calibration/{sensor:int}", sync(calibration)),
+        Route("/api/calibration/{sensor:int}/{step}", sync(calibrate, body=True), methods=post),
+        Route("/api/rom", sync(rom)),
+        Route("/api/rom", sync(rom_start, body=True), methods=post),
+        Route("/api/gait", sync(gait)),
+        Route("/api/gait", sync(gait_start, body=True), methods=post),
+        Route("/api/files/{path:path}", user_file),
         WebSocketRoute("/ws", live),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]

@@ -39,6 +39,13 @@ async function api(method, path, body) {
   return data;
 }
 
+async function startJob(path, body, done) {
+  // the page started it: its end is announced however quickly it comes
+  const out = await attempt(() => api("POST", path, body), done);
+  if (out && out.started_s) state.jobSeen = out.started_s;
+  return out;
+}
+
 async function attempt(fn, done) {
   try {
     const out = await fn();
@@ -51,7 +58,7 @@ async function attempt(fn, done) {
 }
 
 // pages --------------------------------------------------------------------------------------
-const PAGES = ["live", "run", "profile", "gestures"];
+const PAGES = ["live", "run", "profile", "gestures", "calibration", "rom", "gait"];
 
 function showPage() {
   const page = PAGES.includes(location.hash.slice(1)) ? location.hash.slice(1) : "live";
@@ -64,6 +71,9 @@ function showPage() {
   if (page === "profile") loadProfiles();
   if (page === "run") loadRunProfiles();
   if (page === "gestures") loadTakes();
+  if (page === "calibration") loadCalibration();
+  if (page === "rom") loadRom();
+  if (page === "gait") loadGait();
   if (page === "live") resizePlots();
 }
 
@@ -427,26 +437,129 @@ async function takeOp(op, body) {
   if (out) loadTakes();
 }
 
+const JOB_DONE = { record: "recording done: the takes are listed on the Gestures page",
+  "range of motion": "range of motion measured: the session is listed", gait: "walk analysed and stored" };
+
 function showJob(job) {
+  $("#jobpanel").hidden = !job;
   if (!job) return;
+  $("#jobtitle").textContent = `${job.kind}: ${job.running ? "running" : job.error ? "stopped" : "done"}`;
   $("#joblines").textContent = job.lines.join("\n");
   const last = job.lines.length ? job.lines[job.lines.length - 1] : "";
   if (job.kind === "record") $("#prompt").textContent = job.running ? last : (job.error ? "" : "recording done");
+  if (job.kind === "range of motion") $("#rom-prompt").textContent = job.running ? last : (job.error ? "" : "session done");
   if (job.kind === "train") {
     const m = [...job.lines].reverse().map((l) => /training:\s+(\d+) %/.exec(l)).find(Boolean);
     $("#train-progress").value = job.running ? (m ? parseInt(m[1], 10) : 0) : (job.result ? 100 : 0);
   }
-  $("#rec-start").disabled = job.running;
-  $("#train").disabled = job.running;
+  for (const id of ["#rec-start", "#train", "#rom-start", "#gait-start", "#cal-report"]) $(id).disabled = job.running;
+  for (const b of document.querySelectorAll(".cal-run")) b.disabled = job.running;
   $("#cancel").disabled = !job.running;
+  if (job.running) state.jobSeen = job.started_s;
   if (!job.running && job.ended_s && state.lastJobEnd !== job.ended_s) {
     state.lastJobEnd = job.ended_s;
+    if (state.jobSeen !== job.started_s) return;  // ended before this page opened: shown, not announced
     if (job.error) say(`${job.kind}: ${job.error}`, "error");
-    else say(job.kind === "record" ? "recording done: the takes are listed below"
-      : `trained ${job.result.model_name}: choose it as a profile's model on the Profile page`);
+    else if (job.kind === "train") say(`trained ${job.result.model_name}: choose it as a profile's model on the Profile page`);
+    else say(JOB_DONE[job.kind] || `${job.kind} done`);
     if (job.kind === "record") loadTakes();
     if (job.kind === "train" && job.result) showEvaluation(job.result);
+    if (job.kind.startsWith("calibrate")) loadCalibration();
+    if (job.kind === "range of motion") loadRom();
+    if (job.kind === "gait") loadGait();
   }
+}
+
+// calibration --------------------------------------------------------------------------------
+function figure(path, caption) {
+  return el("figure", {}, el("img", { src: "/api/files/" + path, alt: caption }), el("figcaption", { text: caption }));
+}
+
+async function loadCalibration() {
+  const sensor = parseInt($("#cal-sensor").value, 10);
+  const data = await attempt(() => api("GET", `/api/calibration/${sensor}`));
+  if (!data) return;
+  const cov = $("#cal-coverage");
+  cov.replaceChildren();
+  for (const row of document.querySelectorAll("#cal-steps tbody tr")) {
+    const step = row.dataset.step;
+    const sec = data.sections[step] || { present: false };
+    const put = (cls, text) => { row.querySelector("." + cls).textContent = text; };
+    put("fit", sec.present ? sec.model : "not calibrated yet");
+    put("res", sec.present ? `${fmt(sec.residual_rms)} ${sec.unit}` : "-");
+    put("lim", sec.present ? `${fmt(sec.limit)} ${sec.unit}` : "-");
+    put("verdict", sec.present ? (sec.within_limit ? "within its limit" : "past its limit") : "-");
+    if (sec.present && sec.coverage) cov.append(coverageTable(step, sec.coverage));
+  }
+  if (!cov.children.length) cov.append(el("p", { class: "hint", text: "Calibrate a step to see what its recording covered." }));
+  $("#cal-plots").replaceChildren(...data.plots.map((p) => figure(p, p.split("/").pop().replace(".png", "").replaceAll("_", " "))));
+}
+
+function fmt(v) { return Math.abs(v) >= 0.1 ? v.toFixed(3) : v.toPrecision(3); }
+
+function coverageTable(step, coverage) {
+  const dirs = step === "accel" ? coverage.nearest_pose_deg : coverage;
+  const what = step === "accel"
+    ? `Accelerometer: ${coverage.n_poses} still poses; how close a pose came to each axis pointing up or down`
+    : "Magnetometer: how close each axis came to magnetic north";
+  const ok = (deg) => (deg <= 10 ? "covered" : "not covered: turn that axis further");
+  return el("table", { class: "grid" }, el("caption", { text: what }),
+    el("thead", {}, el("tr", {}, ...["axis", "nearest (deg)", "verdict"].map((h) => el("th", { scope: "col", text: h })))),
+    el("tbody", {}, ...Object.entries(dirs || {}).map(([axis, deg]) => el("tr", {}, el("td", { text: axis }),
+      el("td", { text: deg.toFixed(1) }), el("td", { text: ok(deg) })))));
+}
+
+function calibrate(step) {
+  const sensor = parseInt($("#cal-sensor").value, 10);
+  const simulate = $("#cal-simulate").checked;
+  const body = { simulate };
+  if (!simulate && step === "gyro") body.runs = $("#cal-rec-gyro").value.split(";").map((p) => p.trim().split(/\s+/)).filter((p) => p.length === 2);
+  else if (!simulate && step === "mag" && $("#cal-live-mag").value.trim()) {
+    body.source = $("#cal-live-mag").value.trim();
+    body.seconds = parseFloat($("#cal-live-s").value) || 90;
+  } else if (!simulate && step !== "report") body.recording = $(`#cal-rec-${step}`).value.trim();
+  startJob(`/api/calibration/${sensor}/${step}`, body, step === "report" ? "making the report" : `calibrating: ${step}`);
+}
+
+// range of motion ----------------------------------------------------------------------------
+async function loadRom() {
+  const data = await attempt(() => api("GET", "/api/rom"));
+  if (!data) return;
+  const range = (a) => (a ? `${a.name} ${a.comfortable_min_deg} to ${a.comfortable_max_deg}` : "-");
+  $("#rom-sessions tbody").replaceChildren(...data.sessions.map((s, i) => el("tr", {},
+    el("td", { text: s.date || s.file }), el("td", { text: s.site }), el("td", { text: s.complete ? "yes" : "partial" }),
+    el("td", { text: range(s.axes[0]) }), el("td", { text: range(s.axes[1]) }), el("td", { text: range(s.axes[2]) }),
+    el("td", {}, s.plot ? el("button", { type: "button", text: "Show", "aria-label": `Show the plot of session ${i + 1}`,
+      onclick: () => showRomPlots(data.sessions, i) }) : "-"))));
+  showRomPlots(data.sessions, 0);
+}
+
+function showRomPlots(sessions, i) {
+  // the chosen session beside the one before it
+  const shown = sessions.slice(i, i + 2).filter((s) => s.plot);
+  $("#rom-plots").replaceChildren(...shown.map((s, k) => figure(s.plot, `${k === 0 ? "Session" : "The session before"}: ${s.site}, ${s.date}`)));
+}
+
+// gait ---------------------------------------------------------------------------------------
+async function loadGait() {
+  const data = await attempt(() => api("GET", "/api/gait"));
+  if (!data) return;
+  const s = data.sessions;
+  $("#gait-sessions tbody").replaceChildren(...s.map((g) => el("tr", {},
+    el("td", { text: g.date }), el("td", { text: g.site }), el("td", { text: String(g.strides) }),
+    el("td", { text: g.cadence_steps_per_min.toFixed(1) }), el("td", { text: g.stride_time_s.toFixed(3) }),
+    el("td", { text: g.stride_time_sd_s.toFixed(3) }), el("td", { text: g.stance_percent.toFixed(1) }))));
+  const x = s.map((_, i) => i + 1);
+  const opts = (label, names) => ({ width: 520, height: 220, scales: { x: { time: false } },
+    axes: [{ label: "session", incrs: [1] }, { label }],
+    series: [{ label: "session" }, ...names.map((n, i) => ({ label: n, stroke: ["#0b4f9c", "#a00000", "#a00000"][i],
+      dash: [[], [6, 4], [6, 4]][i], width: 2, points: { show: true, size: 7 } }))] });
+  for (const key of ["cadence", "stride"]) if (state.plots[key]) { state.plots[key].destroy(); delete state.plots[key]; }
+  if (!s.length || !window.uPlot) return;
+  state.plots.cadence = new uPlot(opts("steps/min", ["cadence"]), [x, s.map((g) => g.cadence_steps_per_min)], $("#plot-cadence"));
+  state.plots.stride = new uPlot(opts("s", ["stride time", "+1 sd", "-1 sd"]),
+    [x, s.map((g) => g.stride_time_s), s.map((g) => g.stride_time_s + g.stride_time_sd_s), s.map((g) => g.stride_time_s - g.stride_time_sd_s)],
+    $("#plot-stride"));
 }
 
 function showEvaluation(result) {
@@ -512,12 +625,28 @@ function wire() {
   $("#import-do").onclick = importBundle;
   $("#recordform").onsubmit = (e) => {
     e.preventDefault();
-    attempt(() => api("POST", "/api/gestures/record", { gestures: $("#rec-gestures").value, takes: parseInt($("#rec-takes").value, 10),
-      simulate: $("#rec-simulate").checked, fast: $("#rec-fast").checked, source: $("#rec-source").value.trim() }), "recording: follow the prompts");
+    startJob("/api/gestures/record", { gestures: $("#rec-gestures").value, takes: parseInt($("#rec-takes").value, 10),
+      simulate: $("#rec-simulate").checked, fast: $("#rec-fast").checked, source: $("#rec-source").value.trim() }, "recording: follow the prompts");
   };
-  $("#train").onclick = () => attempt(() => api("POST", "/api/gestures/train", { epochs: parseInt($("#train-epochs").value, 10) || null }),
+  $("#train").onclick = () => startJob("/api/gestures/train", { epochs: parseInt($("#train-epochs").value, 10) || null },
     "training started");
-  $("#cancel").onclick = () => attempt(() => api("POST", "/api/gestures/cancel"), "cancelled");
+  $("#cancel").onclick = () => attempt(() => api("POST", "/api/jobs/cancel"), "cancelled");
+  $("#cal-show").onclick = loadCalibration;
+  for (const b of document.querySelectorAll(".cal-run")) b.onclick = () => calibrate(b.dataset.step);
+  $("#cal-report").onclick = () => calibrate("report");
+  $("#romform").onsubmit = (e) => {
+    e.preventDefault();
+    startJob("/api/rom", { sensor: parseInt($("#rom-sensor").value, 10), site: $("#rom-site").value,
+      simulate: $("#rom-simulate").checked, fast: $("#rom-fast").checked, source: $("#rom-source").value.trim(),
+      seed: parseInt($("#rom-seed").value, 10) || 1 },
+    "the session starts: follow the prompts");
+  };
+  $("#gaitform").onsubmit = (e) => {
+    e.preventDefault();
+    startJob("/api/gait", { site: $("#gait-site").value, simulate: $("#gait-simulate").checked,
+      recording: $("#gait-rec").value.trim(), cal: $("#gait-cal").value.trim(), seed: parseInt($("#gait-seed").value, 10) || 1 },
+    "analysing the walk");
+  };
 }
 
 wire();
