@@ -17,6 +17,11 @@ activity-only recording, and (second figure) false positives per hour of rest an
 activity between the gestures of the labelled streams. Targets (issue 5): event F1 >=
 0.95, <= 1 false trigger per hour of activity, latency p50 <= 0.25 s after the gesture
 ends. ``--grid`` adds other thresholds and consensus settings.
+
+``--everyday`` also scores every user's model on the second activity generator
+(`hmi/simulator/everyday.py`, which training never sees): talking, coughing, quick glances,
+posture changes, the sensor slipped 10-20 deg on the head and the gestures at another day's
+size, in labelled streams (``--minutes``) and alone (``--activity-minutes``). All simulated.
 """
 
 from __future__ import annotations
@@ -69,6 +74,36 @@ def activity_run(model, user_seed: int, minutes: float):
     return times, probs, [], seconds
 
 
+def everyday_runs(model, user_seed: int, user, minutes: float, activity_minutes: float):
+    """The second generator: labelled everyday streams of the user, and everyday movement with no
+    gesture, each recorded with noise of its own; the labels the model knows."""
+    from hmi.simulator.everyday import EverydaySession
+
+    labels = [lab for lab in model.labels if lab != REST]
+    runs = []
+    for k, (seconds, gestures) in enumerate(((60.0 * minutes, labels), (60.0 * activity_minutes, []))):
+        session = EverydaySession(gestures, user, np.random.default_rng([user_seed, 42, 11, k]), seconds)
+        t, x = SimulatedRecorder(user_seed, session=11 + k).record(session, seconds)
+        times, probs = window_probabilities(model, t, x, COLUMNS[1:], "an everyday recording")
+        runs.append((times, probs, session.labels, seconds))
+    return runs, session.background.episodes
+
+
+def triggers_by_kind(model, run, episodes) -> dict:
+    """Where the false triggers of the gesture-free everyday recording fell: per episode kind
+    (a detection up to 1.5 s after an episode counts for it), per hour of that kind."""
+    times, probs, _, _ = run
+    post = PostProcessor.for_model(model)
+    events = [e for e in (post(t, p) for t, p in zip(times, probs)) if e]
+    out = {}
+    for kind in sorted({k for k, _, _ in episodes}):
+        spans = [(a, b + 1.5) for k, a, b in episodes if k == kind]
+        hours = sum(b - a for k, a, b in episodes if k == kind) / 3600.0
+        n = sum(any(a <= e.t_s <= b for a, b in spans) for e in events)
+        out[kind] = (n, n / hours if hours else float("nan"))
+    return out
+
+
 def score(runs, make_post):
     tp = fp = fn = 0
     rest_s, latencies = 0.0, []
@@ -93,10 +128,11 @@ def main() -> None:
     ap.add_argument("--activity-minutes", type=float, default=30.0)
     ap.add_argument("--bundled", action="store_true", help="user 1: models/default.onnx")
     ap.add_argument("--grid", action="store_true")
+    ap.add_argument("--everyday", action="store_true", help="also the second activity generator")
     args = ap.parse_args()
     print(f"{'user':>4s} {'amp':>5s} {'speed':>5s} {'train s':>7s} {'gestures':>8s} {'F1':>6s} "
           f"{'prec':>6s} {'recall':>6s} {'lat p50':>8s} {'FT/h activity':>13s} {'FP/h between':>12s}")
-    pooled_runs, pooled_activity = [], []
+    pooled_runs, pooled_activity, everyday = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for u in args.users:
             user = SimulatedUser.draw(np.random.default_rng([u, 42]))
@@ -115,11 +151,25 @@ def main() -> None:
             activity = activity_run(model, u, args.activity_minutes)
             pooled_runs.append((model, runs))
             pooled_activity.append((model, activity))
+            if args.everyday:
+                everyday.append((u, model, everyday_runs(model, u, user, args.minutes, args.activity_minutes)))
             s = score(runs, lambda model=model: PostProcessor.for_model(model))
             a = score([activity], lambda model=model: PostProcessor.for_model(model))
             print(f"{u:4d} {user.amplitude:5.2f} {user.speed:5.2f} {train_s:7.0f} {s['gestures']:8d} "
                   f"{s['f1']:6.3f} {s['precision']:6.3f} {s['recall']:6.3f} "
                   f"{s['latency_p50_s']:+7.2f}s {a['ft_per_h']:13.1f} {s['ft_per_h']:12.1f}")
+    if everyday:
+        print("the second generator (everyday movement, sensor slipped, another day's size; simulated):")
+        print(f"{'user':>4s} {'gestures':>8s} {'F1':>6s} {'prec':>6s} {'recall':>6s} {'FT/h everyday':>13s} "
+              f"{'FP/h between':>12s}")
+        for u, model, ((labelled, alone), episodes) in everyday:
+            s = score([labelled], lambda model=model: PostProcessor.for_model(model))
+            a = score([alone], lambda model=model: PostProcessor.for_model(model))
+            print(f"{u:4d} {s['gestures']:8d} {s['f1']:6.3f} {s['precision']:6.3f} {s['recall']:6.3f} "
+                  f"{a['ft_per_h']:13.1f} {s['ft_per_h']:12.1f}")
+            kinds = triggers_by_kind(model, alone, episodes)
+            print("     false triggers in the gesture-free recording by episode (count, per hour of it): "
+                  + ", ".join(f"{k} {n} ({h:.0f}/h)" for k, (n, h) in kinds.items()))
     if args.grid:
         print("threshold consensus  F1 per user (mean)          FT/h activity  FP/h between  "
               "latency p50 per user")
