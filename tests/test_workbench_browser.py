@@ -105,6 +105,22 @@ def test_1_record_three_gestures_three_takes(page):
     shot(page, "gestures-recorded")
 
 
+def test_1b_redo_one_take(page, ui):
+    dataset = ui["home"] / "users" / "default" / "recordings" / "gestures"
+    row = page.locator("#takes tbody tr", has_text="shake").first
+    file = row.locator("td").nth(1).inner_text().split(" ")[0]
+    before = (dataset / "shake" / file).read_text()
+    row.get_by_role("button", name=re.compile("^Redo")).click()
+    until(page, lambda: "recording done" not in page.inner_text("#message"), 10, "the redo's start")
+    until(page, lambda: "recording done" in page.inner_text("#message"), 60, "the take again")
+    assert (dataset / ".deleted" / "shake" / file).read_text() == before  # nothing is lost
+    rows = page.locator("#takes tbody tr")
+    until(page, lambda: rows.count() == 11, 10, "the take list")
+    shakes = sorted(p.name for p in (dataset / "shake").glob("*.csv"))
+    assert len(shakes) == 3 and file not in shakes
+    assert (dataset / "shake" / shakes[-1]).read_text() != before
+
+
 def test_2_train_with_progress_then_see_the_evaluation(page):
     go(page, "gestures")
     page.fill("#train-epochs", "60")

@@ -197,6 +197,13 @@ def test_the_live_pipeline_runs_pauses_and_stops_from_the_api(ui):
     assert status["live"]["ended"] == "stopped"
     # the simulated sensor's calibration is not left where the user's real one belongs
     assert not (ui["home"] / "users" / "default" / "calibrations" / "wisp-1.json").exists()
+    # a simulated controller says its charge in percent
+    assert post("/api/run/start", json={"profile": "head-mouse", "source": "sim:?device=dualsense-bt&battery=60",
+                                        "output": "dry-run"}).status_code == 200
+    status = _wait(ui, lambda s: s["live"].get("sensors") and s["live"]["sensors"][0]["battery_percent"] is not None)
+    # the DualSense reports tens (level x 10 + 5), on battery over Bluetooth
+    assert status["live"]["sensors"][0]["battery_percent"] == 65
+    post("/api/run/stop")
     bad = post("/api/run/start", json={"profile": "no-such", "source": "sim:"})
     assert bad.status_code == 400 and "no profile 'no-such'" in bad.json()["error"]
 
@@ -246,6 +253,8 @@ def test_the_guided_jobs_refuse_what_they_cannot_do_before_starting(ui):
 
 def test_a_live_rotation_that_never_points_north_is_refused_and_nothing_is_stored(ui):
     post = lambda path, body: httpx.post(ui["base"] + path, headers=ui["auth"], json=body)  # noqa: E731
+    cal = ui["home"] / "users" / "default" / "calibrations" / "wisp-1.json"
+    before = cal.read_bytes() if cal.exists() else None
     assert post("/api/calibration/1/mag", {"source": "sim:?wisps=1", "seconds": 2}).status_code == 400
     r = post("/api/calibration/1/mag", {"source": "sim:?wisps=1", "seconds": 6})
     assert r.status_code == 200, r.text
@@ -254,5 +263,5 @@ def test_a_live_rotation_that_never_points_north_is_refused_and_nothing_is_store
     assert job["kind"] == "calibrate mag"
     assert any("closest to north" in line for line in job["lines"])  # the coverage as it turned
     assert "barely changed: rotate until that axis has pointed north and south" in job["error"]
-    assert not (ui["home"] / "users" / "default" / "calibrations" / "wisp-1.json").exists()
+    assert (cal.read_bytes() if cal.exists() else None) == before  # the calibration is untouched
     assert list((ui["home"] / "users" / "default" / "recordings" / "calibration").glob("*mag-rotation*.csv"))

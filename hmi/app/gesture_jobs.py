@@ -44,8 +44,11 @@ class GestureJobs:
 
     # recording -------------------------------------------------------------------------------
     def record(self, gestures: list[str], takes: int, *, simulate: bool, source: str | None,
-               cal: str | None, sensor: int, seed: int = 1, fast: bool = False) -> dict:
-        """A guided session (prompts as lines), its takes kept when they pass the checks."""
+               cal: str | None, sensor: int, seed: int = 1, fast: bool = False,
+               background: bool = True, redo: tuple[str, str] | None = None) -> dict:
+        """A guided session (prompts as lines), its takes kept when they pass the checks; with
+        ``background`` false no rest and activity recordings. ``redo`` (label, file): that take
+        leaves the dataset first (into ``.deleted``), as :meth:`redo` does."""
         from hmi.recognition.recording_session import schedule
 
         if not gestures or "rest" in gestures or len(set(gestures)) != len(gestures):
@@ -61,16 +64,31 @@ class GestureJobs:
             if unknown:
                 raise HmiError(f"the simulated user cannot perform {', '.join(unknown)}: choose from "
                                f"{', '.join(GESTURES)}")
-        slots = schedule(gestures, takes)
-        return self.jobs.start("record", self._record, slots, simulate, source, cal, sensor, seed, fast)
+        slots = schedule(gestures, takes, background=background)
+        if redo is not None:
+            self._take_path(*redo)  # checked before anything starts
+        return self.jobs.start("record", self._record, slots, simulate, source, cal, sensor, seed, fast, redo)
 
-    def _record(self, slots, simulate, source_url, cal, sensor, seed, fast) -> list[str]:
+    def redo(self, label: str, file: str, **source) -> dict:
+        """Record one take of ``label`` again in place of ``file`` (no rest or activity)."""
+        if label == "rest":
+            raise HmiError("a rest recording is not redone: delete it, and record a session again")
+        return self.record([label], 1, background=False, redo=(label, file), **source)
+
+    def _record(self, slots, simulate, source_url, cal, sensor, seed, fast, redo) -> list[str]:
         from hmi.app.guided import run_record_gestures, session_source_and_calibration
+
+        if redo is not None:
+            self.delete_take(*redo)
+            self.jobs.lines.append(f"{redo[0]}/{redo[1]} moved into .deleted; recording it again")
 
         def simulated():
             from hmi.simulator.guided_users import simulated_recording_source
 
-            return simulated_recording_source(seed=seed, sensor=sensor, slots=slots, realtime=not fast)
+            # a take recorded again is another performance of the same simulated user
+            again = len(os.listdir(os.path.join(self.dataset, ".deleted", redo[0]))) if redo else 0
+            return simulated_recording_source(seed=seed, sensor=sensor, slots=slots, realtime=not fast,
+                                              session=again)
 
         source, calibration = session_source_and_calibration(
             source_url=source_url, cal_path=cal, simulate=simulate, seed=seed, sensor=sensor,

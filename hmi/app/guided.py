@@ -189,6 +189,10 @@ def run_record_gestures(*, source: Source, sensor: int, calibration, slots, fold
         folder_of = os.path.join(folder, label)
         os.makedirs(folder_of, exist_ok=True)
         name = f"{cut.slot.kind}-{stamp}-{cut.slot.index:02d}.csv"
+        k = 1
+        while os.path.exists(os.path.join(folder_of, name)):  # two sessions in one second
+            k += 1
+            name = f"{cut.slot.kind}-{stamp}-{cut.slot.index:02d}-{k}.csv"
         atomic_write(os.path.join(folder_of, name), take_csv(cut.t_s, cut.x))
         kept.append(os.path.join(label, name))
     lines = [f"kept {len(kept)} recordings in {folder}" + (":" if kept else ""),

@@ -58,6 +58,7 @@ class LiveRunner:
         self._last_sample_s = -math.inf
         self._monitor = None
         self._source = None
+        self._battery_percent: dict[int, float] = {}
         self.request: RunRequest | None = None
         self.ended: str | None = None
         """Why the last run ended (None while one runs or before the first)."""
@@ -89,6 +90,7 @@ class LiveRunner:
             self._stop = threading.Event()
             self._commands.clear()
             self._monitor = StreamMonitor()
+            self._battery_percent = {}
             self._source, self._session, self.request, self.ended = source, None, request, None
             self._thread = threading.Thread(target=self._run, args=(path, source, backend, request),
                                             name="wisp-hmi live", daemon=True)
@@ -140,6 +142,7 @@ class LiveRunner:
                 out["sensors"] = [{"id": r.sensor_id, "rate_hz": round(r.rate_hz, 1),
                                    "loss_pct": round(r.loss_pct, 2),
                                    "battery_v": None if math.isnan(r.battery_v) else round(r.battery_v, 2),
+                                   "battery_percent": self._battery_percent.get(r.sensor_id),
                                    "silent_s": round(r.silent_s, 2)} for r in rows]
         return out
 
@@ -201,6 +204,9 @@ class LiveRunner:
                 engine.emergency_stop(engine.now_s, "emergency stop (workbench)")
                 self._stop.set()
         self._monitor.update(batch, now_s)
+        for block in batch.blocks:  # a controller or phone says its charge in percent
+            if block.battery_percent is not None and len(block) and not math.isnan(block.battery_percent[-1]):
+                self._battery_percent[block.sensor_id] = round(float(block.battery_percent[-1]))
         if now_s - self._last_sample_s < _SAMPLE_EVERY_S:
             return
         self._last_sample_s = now_s

@@ -55,15 +55,17 @@ class Slot:
 
 
 def schedule(gestures: list[str], takes: int, perform_s: float = 3.0, rest_s: float = 20.0,
-             activity_s: float = 30.0) -> list[Slot]:
+             activity_s: float = 30.0, background: bool = True) -> list[Slot]:
     """The guided session's schedule: for each gesture ``takes`` takes, then rest and activity
-    recordings."""
+    recordings (not with ``background=False``: a take recorded again)."""
     slots, t = [], 0.0
     for label in gestures:
         for k in range(takes):
             t += READY_S
             slots.append(Slot("take", label, k, t, perform_s))
             t += perform_s + REST_S
+    if not background:
+        return slots
     t += READY_S
     slots.append(Slot("rest", "rest", 0, t, rest_s))
     t += rest_s + READY_S

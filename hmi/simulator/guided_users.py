@@ -29,19 +29,20 @@ def simulated_rom_source(*, seed: int, sensor: int, site, phases, reach_deg, rea
     return SimulatedSource(system, seconds=total, realtime=realtime), motion
 
 
-def simulated_recording_source(*, seed: int, sensor: int, slots, realtime: bool):
+def simulated_recording_source(*, seed: int, sensor: int, slots, realtime: bool, session: int = 0):
     """A simulated user who follows the recording session's prompts (a short reaction
-    time after each 'now'), rests, then goes about ordinary activity."""
+    time after each 'now'), rests, then goes about ordinary activity. ``session``: another
+    session of the same user (other performances; 0 is the first)."""
     from hmi.simulator.gestures import GestureSession, SimulatedUser, perform
     from hmi.simulator.motion import Delayed, activity_session
 
-    rng = np.random.default_rng([seed, sensor, 88])
+    rng = np.random.default_rng([seed, sensor, 88] + ([session] if session else []))
     user = SimulatedUser.draw(np.random.default_rng([seed, 42]))
     performances = [perform(s.label, s.start_s + rng.uniform(0.3, 0.6), user, rng)
                     for s in slots if s.kind == "take"]
-    activity = next(s for s in slots if s.kind == "activity")
-    background = Delayed(activity_session(rng, activity.duration_s, reach_deg=(25.0, 12.0, 8.0)),
-                         activity.start_s)
+    activity = next((s for s in slots if s.kind == "activity"), None)  # none when a take is redone
+    background = None if activity is None else \
+        Delayed(activity_session(rng, activity.duration_s, reach_deg=(25.0, 12.0, 8.0)), activity.start_s)
     motion = GestureSession(performances, user, rng, background=background)
     system = WispSystem(SimulationSettings(n_wisps=1, seed=seed, first_sensor_id=sensor),
                         motions={sensor: motion})

@@ -165,6 +165,12 @@ def routes(bench: Workbench) -> list:
         bench.gestures.delete_take(need(data, "label"), need(data, "file"))
         return takes(data)
 
+    def take_redo(data):
+        return bench.gestures.redo(need(data, "label"), need(data, "file"), simulate=bool(data.get("simulate")),
+                                   source=data.get("source") or None, cal=data.get("cal") or None,
+                                   sensor=int(data.get("sensor", 1)), fast=bool(data.get("fast")),
+                                   seed=int(data.get("seed", 1)))
+
     def take_relabel(data):
         bench.gestures.relabel_take(need(data, "label"), need(data, "file"), need(data, "to"))
         return takes(data)
@@ -256,6 +262,7 @@ def routes(bench: Workbench) -> list:
         Route("/api/gestures/record", sync(record, body=True), methods=post),
         Route("/api/gestures/takes/delete", sync(take_delete, body=True), methods=post),
         Route("/api/gestures/takes/relabel", sync(take_relabel, body=True), methods=post),
+        Route("/api/gestures/takes/redo", sync(take_redo, body=True), methods=post),
         Route("/api/gestures/train", sync(train, body=True), methods=post),
         Route("/api/jobs/cancel", sync(cancel), methods=post),
         Route("/api/models", sync(models)),

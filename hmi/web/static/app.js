@@ -157,7 +157,7 @@ function showStatus(status) {
   const body = $("#sensors tbody");
   body.replaceChildren(...(live.sensors || []).map((s) => el("tr", {},
     el("td", { text: String(s.id) }), el("td", { text: s.rate_hz.toFixed(1) }), el("td", { text: s.loss_pct.toFixed(2) }),
-    el("td", { text: s.battery_v == null ? "-" : s.battery_v.toFixed(2) }),
+    el("td", { text: s.battery_percent != null ? `${s.battery_percent} %` : s.battery_v == null ? "-" : `${s.battery_v.toFixed(2)} V` }),
     el("td", { text: s.silent_s > 0.5 ? `silent for ${s.silent_s.toFixed(1)} s` : "receiving" }))));
   if (live.output_lines) {
     $("#dryrun").replaceChildren(...live.output_lines.slice().reverse().map((l) => el("li", { text: l })));
@@ -427,6 +427,9 @@ async function loadTakes() {
       el("td", { text: t.problems.length ? t.problems.join("; ") : "good" }),
       el("td", {}, relabel, el("button", { type: "button", text: "Relabel", "aria-label": `Relabel ${t.label} ${t.file}`,
         onclick: () => takeOp("relabel", { label: t.label, file: t.file, to: relabel.value.trim() }) })),
+      el("td", {}, t.label === "rest" ? "-" : el("button", { type: "button", text: "Redo", "aria-label": `Redo ${t.label} ${t.file}`,
+        onclick: () => startJob("/api/gestures/takes/redo", { label: t.label, file: t.file, simulate: $("#rec-simulate").checked,
+          fast: $("#rec-fast").checked, source: $("#rec-source").value.trim() }, `recording ${t.label} again: follow the prompt`) })),
       el("td", {}, el("button", { type: "button", text: "Delete", "aria-label": `Delete ${t.label} ${t.file}`,
         onclick: () => takeOp("delete", { label: t.label, file: t.file }) })));
   }));
