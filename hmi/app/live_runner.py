@@ -39,8 +39,8 @@ class RunRequest:
 
 
 class LiveRunner:
-    """One user's live pipeline, at most one run at a time. ``backend_for(name, screen_px)``
-    opens the output (the workbench passes :func:`hmi.output.choose.open_output`)."""
+    """One user's live pipeline, at most one run at a time. ``backend_for(name)`` opens the
+    output backend of that name (the workbench's keeps a dry run's lines for the page)."""
 
     def __init__(self, user: str, backend_for: Callable, clock: Callable[[], float] = time.monotonic):
         self.user = user
@@ -59,6 +59,7 @@ class LiveRunner:
         self._monitor = None
         self._source = None
         self._battery_percent: dict[int, float] = {}
+        self._sensors: list[dict] = []
         self.request: RunRequest | None = None
         self.ended: str | None = None
         """Why the last run ended (None while one runs or before the first)."""
@@ -90,7 +91,7 @@ class LiveRunner:
             self._stop = threading.Event()
             self._commands.clear()
             self._monitor = StreamMonitor()
-            self._battery_percent = {}
+            self._battery_percent, self._sensors = {}, []
             self._source, self._session, self.request, self.ended = source, None, request, None
             self._thread = threading.Thread(target=self._run, args=(path, source, backend, request),
                                             name="wisp-hmi live", daemon=True)
@@ -137,13 +138,7 @@ class LiveRunner:
             out.update(mode=str(engine.mode.value), waiting_for_neutral=engine.waiting_for_neutral,
                        held=[f"{k} {n}" for k, n in built.output.held],
                        profile=session.profile_path)
-            if self._monitor is not None and self._source is not None:
-                rows = self._monitor.rows(self._source.counters, self._clock())
-                out["sensors"] = [{"id": r.sensor_id, "rate_hz": round(r.rate_hz, 1),
-                                   "loss_pct": round(r.loss_pct, 2),
-                                   "battery_v": None if math.isnan(r.battery_v) else round(r.battery_v, 2),
-                                   "battery_percent": self._battery_percent.get(r.sensor_id),
-                                   "silent_s": round(r.silent_s, 2)} for r in rows]
+            out["sensors"] = self._sensors  # made by the live thread, which owns the counters
         return out
 
     def since(self, seq: int) -> tuple[int, list[dict], list[dict]]:
@@ -210,6 +205,11 @@ class LiveRunner:
         if now_s - self._last_sample_s < _SAMPLE_EVERY_S:
             return
         self._last_sample_s = now_s
+        self._sensors = [{"id": r.sensor_id, "rate_hz": round(r.rate_hz, 1), "loss_pct": round(r.loss_pct, 2),
+                          "battery_v": None if math.isnan(r.battery_v) else round(r.battery_v, 2),
+                          "battery_percent": self._battery_percent.get(r.sensor_id),
+                          "silent_s": round(r.silent_s, 2)}
+                         for r in self._monitor.rows(self._source.counters, self._clock())]
         for sid, block in list(session.built.pipeline.latest_angles.items()):
             if not len(block.t_s):
                 continue

@@ -1,8 +1,8 @@
 """The workbench's JSON API and live WebSocket: thin - parse, call :mod:`hmi.app`, answer.
 
 Every failure the app reports is one line in ``{"error": ...}``: 409 for a write made on a
-version that is no longer current, 400 for anything else the user can put right. Handlers are
-plain functions (Starlette runs them in its thread pool), the WebSocket is async.
+version that is no longer current, 400 for anything else the user can put right (a value of the
+wrong kind included). Handlers are plain functions run in a worker thread; the WebSocket is async.
 """
 
 from __future__ import annotations
@@ -46,6 +46,9 @@ def _answer(call):
         return JSONResponse({"error": str(exc)}, status_code=409)
     except HmiError as exc:
         return JSONResponse({"error": str(exc)}, status_code=400)
+    except (ValueError, TypeError) as exc:  # a number that is not one, a list that is a string
+        return JSONResponse({"error": f"a value in the request is not what the page sends ({exc}): "
+                             "reload the page"}, status_code=400)
 
 
 def routes(bench: Workbench) -> list:

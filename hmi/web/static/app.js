@@ -128,6 +128,7 @@ function describe(e) {
   if (e.kind === "action") return `${t}: ${e.gesture} -> ${e.action}` + (e.latency_ms != null ? ` (${e.latency_ms.toFixed(1)} ms)` : "");
   if (e.kind === "rejected") return `${t}: ${e.gesture || e.what || ""}: ${e.why}`;
   if (e.kind === "mode") return `${t}: ${e.mode} (${e.why || ""})`;
+  if (e.kind === "confirm") return `${t}: ${e.gesture} -> ${e.action}? ${e.why || ""}`;
   return `${t}: ${e.what || ""} ${e.why || ""}`;
 }
 
