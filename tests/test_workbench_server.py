@@ -188,8 +188,10 @@ def test_the_live_pipeline_runs_pauses_and_stops_from_the_api(ui):
     assert r.status_code == 200, r.text
     assert post("/api/run/start", json={"profile": "head-mouse", "source": "sim:"}).json()["error"] \
         == "the live pipeline runs already: stop it first"
-    status = _wait(ui, lambda s: s["live"].get("sensors") and s["live"]["mode"] != "paused")
-    assert status["live"]["sensors"][0]["id"] == 1 and status["live"]["sensors"][0]["rate_hz"] > 20
+    # the rate is counted over the last 2 s: full once the stream has run that long
+    status = _wait(ui, lambda s: s["live"].get("sensors") and s["live"]["mode"] != "paused"
+                   and s["live"]["sensors"][0]["rate_hz"] > 30)
+    assert status["live"]["sensors"][0]["id"] == 1 and status["live"]["sensors"][0]["rate_hz"] < 45
     assert post("/api/pause").json()["paused"] is True
     _wait(ui, lambda s: s["live"]["mode"] == "paused")
     assert post("/api/emergency-stop").json()["stopped"] is True
