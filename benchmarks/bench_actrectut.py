@@ -88,7 +88,7 @@ def cut(t, x, a, b, channels, name):
     return Recording(name, t[sel] - t[sel][0], x[sel], channels)
 
 
-def ours(t, x, channels, train, t_split, test, truth, seed: int) -> tuple[list[Detection], float]:
+def ours(t, x, channels, train, t_split, truth, seed: int) -> tuple[list[Detection], float]:
     takes = [Take(lab, cut(t, x, s - MARGIN_S, e + MARGIN_S, channels, f"{lab}@{s:.1f}")) for s, e, lab in train]
     for a, b in unlabelled(t[0], t_split, truth):
         for s in np.arange(a, b - REST_PIECE_S, REST_STEP_S):
@@ -147,7 +147,7 @@ def peer(t, x, train, train_end_s, truth) -> list[Detection] | None:
     return out
 
 
-def score(detections, test, test_s, rest_s):
+def score(detections, test, rest_s):
     hits, false, missed, _ = match_events(detections, test)
     p, r = hits / max(hits + false, 1), hits / max(hits + missed, 1)
     return 2 * p * r / max(p + r, 1e-12), false, false / (rest_s / 3600.0)
@@ -173,8 +173,8 @@ def main() -> None:
             train, t_split, test = split(t, truth, k)
             test_s = t[-1] - t_split
             rest_s = sum(b - a for a, b in unlabelled(t_split, t[-1], truth))
-            runs = [ours(t, x, channels, train, t_split, test, truth, seed) for seed in args.seeds]
-            scored = [score(d, test, test_s, rest_s) for d, _ in runs]
+            runs = [ours(t, x, channels, train, t_split, truth, seed) for seed in args.seeds]
+            scored = [score(d, test, rest_s) for d, _ in runs]
             f1 = np.array([s[0] for s in scored])
             fts = np.mean([s[1] for s in scored])
             fth = np.mean([s[2] for s in scored])
@@ -182,7 +182,7 @@ def main() -> None:
                     f"{f1.mean():8.3f} ± {f1.std():.3f} {fts:7.0f} ({fth:5.0f}) {np.mean([r[1] for r in runs]):7.0f}")
             found = None if args.no_peer else peer(t, x, train, t_split, truth)
             if found is not None:
-                pf1, pft, pfth = score(found, test, test_s, rest_s)
+                pf1, pft, pfth = score(found, test, rest_s)
                 line += f" {pf1:13.3f} {pft:6d} ({pfth:5.0f})"
             else:
                 line += f" {'(no aeon)':>13s}"

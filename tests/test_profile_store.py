@@ -181,3 +181,14 @@ def test_a_preview_checks_a_change_without_writing_it(store, tmp_path):
     refused = store.preview("mine", [("pointer.max_speed_px_per_s", 100.0)])
     assert not refused["ok"] and "needs 19 s to cross the screen's width" in refused["refusal"]
     assert store.read("mine")["text"] == before["text"]
+
+
+def test_a_profile_that_fails_a_check_since_is_still_read_and_can_be_mended(store, tmp_path):
+    slow = store.save("mine", version=store.read("mine")["version"],
+                      changes=[("pointer.max_speed_px_per_s", 100.0)])  # no ROM yet: not checked
+    assert slow["problem"] is None
+    _rom(tmp_path)  # a range of motion measured since: that speed cannot cross the screen in 10 s
+    now = store.read("mine")
+    assert "needs 19 s to cross" in now["problem"] and now["profile"]["pointer"]["max_speed_px_per_s"] == 100.0
+    mended = store.save("mine", version=now["version"], changes=[("pointer.max_speed_px_per_s", 1500.0)])
+    assert mended["problem"] is None and any("reachable" in n for n in mended["notes"])

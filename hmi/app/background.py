@@ -77,7 +77,7 @@ class JobRunner:
 
 
 class LinesFile:
-    """A console file whose lines go into a job's lines."""
+    """A text file (a console's, a backend's) whose lines go into a deque: a job's lines, a dry run's."""
 
     def __init__(self, lines: deque):
         self._lines = lines

@@ -95,32 +95,45 @@ class CalibrationSteps:
         path = self.cal_path(sensor)
         if step in ("gyro", "report") and not path.is_file():
             raise HmiError(f"sensor {sensor} has no calibration yet: calibrate the accelerometer first")
-        given = None
-        if step == "mag" and source and not simulate:
+        recorded = None  # what the step reads, made in the job: a recording, or pendulum runs
+        if simulate and step != "report":
+            rig = {"accel": "fixture", "gyro": "pendulum", "mag": "hand"}[step]
+            recorded = lambda: self._simulated(rig, sensor, seed)
+        elif step == "mag" and source:
             if not 5.0 <= seconds <= 600.0:
                 raise HmiError(f"a rotation of {seconds:g} s: choose between 5 and 600 s")
-            given = ("live", source, float(seconds))
-        elif step != "report" and not simulate:
-            if step == "gyro":
-                if not runs:
-                    raise HmiError("give the pendulum runs (recording and encoder file), or simulate the rig")
-                given = [(self._inside(r, "run"), self._inside(e, "encoder")) for r, e in runs]
-            else:
-                if not recording:
-                    raise HmiError("give the recording (a CSV in the user's folder), or simulate the rig")
-                given = self._inside(recording, "recording")
-        return self.jobs.start(f"calibrate {step}", self._run, step, sensor, simulate, given, seed)
+            recorded = lambda: self._rotate_live(sensor, source, float(seconds))
+        elif step == "gyro":
+            if not runs:
+                raise HmiError("give the pendulum runs (recording and encoder file), or simulate the rig")
+            given = [(self._inside(r, "run"), self._inside(e, "encoder")) for r, e in runs]
+            recorded = lambda: given
+        elif step != "report":
+            if not recording:
+                raise HmiError("give the recording (a CSV in the user's folder), or simulate the rig")
+            given = self._inside(recording, "recording")
+            recorded = lambda: given
+        return self.jobs.start(f"calibrate {step}", self._run, step, sensor, recorded)
 
-    def _simulated(self, rig: str, sensor: int, seed: int, orientation: int = 0) -> str:
-        from hmi.simulator.rig_files import write_rig
-
+    def _recordings(self) -> Path:
+        """Where the page's calibration recordings go: the user's ``recordings/calibration``."""
         folder = user_paths(self.user).ensure("recordings") / "calibration"
         folder.mkdir(exist_ok=True)
-        prefix = str(folder / f"{time.strftime('%Y%m%d-%H%M%S')}-{rig}{orientation:02d}-wisp{sensor}")
-        self.jobs.lines.extend(write_rig(rig, seed=seed, sensor=sensor, out=prefix, orientation=orientation))
-        return prefix
+        return folder
 
-    def _run(self, step: str, sensor: int, simulate: bool, given, seed: int) -> dict:
+    def _simulated(self, rig: str, sensor: int, seed: int):
+        """The simulated rig's run of that WISP: a recording, or the pendulum's six runs."""
+        from hmi.simulator.rig_files import write_rig
+
+        prefixes = []
+        for k in PENDULUM_ORIENTATIONS if rig == "pendulum" else (0,):
+            prefixes.append(str(self._recordings() / f"{time.strftime('%Y%m%d-%H%M%S')}-{rig}{k:02d}-wisp{sensor}"))
+            self.jobs.lines.extend(write_rig(rig, seed=seed, sensor=sensor, out=prefixes[-1], orientation=k))
+        if rig == "pendulum":
+            return [(p + ".csv", p + ".enc.csv") for p in prefixes]
+        return prefixes[0] + ".csv"
+
+    def _run(self, step: str, sensor: int, recorded) -> dict:
         from hmi.calibration import jobs
         from hmi.fusion.noise_job import chain_dict
 
@@ -128,19 +141,16 @@ class CalibrationSteps:
         base = path if os.path.isfile(path) else None
         storing = jobs.Storing(force=False, keep_worse=True, accept_poor_fit=False)
         if step == "accel":
-            rec = self._simulated("fixture", sensor, seed) + ".csv" if simulate else given
+            rec = recorded()
             lines = jobs.calibrate_accel(rec, path, sensor=sensor, model="9", gravity_mps2=9.81,
                                          storing=storing, base=base, settings_for=chain_dict)
             self._remember(sensor, accel=rec)
         elif step == "gyro":
-            runs = [(p + ".csv", p + ".enc.csv") for p in
-                    (self._simulated("pendulum", sensor, seed, k) for k in PENDULUM_ORIENTATIONS)] \
-                if simulate else given
+            runs = recorded()
             lines = jobs.calibrate_gyro(path, runs, path, sensor=sensor, storing=storing)
             self._remember(sensor, runs=runs)
         elif step == "mag":
-            rec = self._simulated("hand", sensor, seed) + ".csv" if simulate else \
-                self._rotate_live(sensor, *given[1:]) if isinstance(given, tuple) else given
+            rec = recorded()
             lines = jobs.calibrate_mag(rec, base, path, sensor=sensor, method="ellipsoid",
                                        align_path=self._used(sensor).get("accel"), storing=storing)
             self._remember(sensor, mag=rec)
@@ -166,9 +176,7 @@ class CalibrationSteps:
         from hmi.app.background import LinesFile
         from hmi.app.guided import run_calibrate_mag_live
 
-        folder = user_paths(self.user).ensure("recordings") / "calibration"
-        folder.mkdir(exist_ok=True)
-        csv_out = str(folder / f"{time.strftime('%Y%m%d-%H%M%S')}-mag-rotation-wisp{sensor}.csv")
+        csv_out = str(self._recordings() / f"{time.strftime('%Y%m%d-%H%M%S')}-mag-rotation-wisp{sensor}.csv")
         stop = threading.Event()
         self.jobs.on_cancel(stop.set)
         return run_calibrate_mag_live(url=url, sensor=sensor, seconds=seconds, csv_out=csv_out,

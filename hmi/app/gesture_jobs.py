@@ -36,7 +36,6 @@ class GestureJobs:
     def __init__(self, user: str, jobs: JobRunner):
         self.user = user
         self.jobs = jobs
-        self.evaluation: dict | None = None
 
     @property
     def dataset(self) -> str:
@@ -197,8 +196,7 @@ class GestureJobs:
             last = next((ln for ln in reversed(self.jobs.lines) if ln.strip()), "failed")
             raise HmiError(last.removeprefix("hmi train: "))
         result = {"model": out, "model_name": os.path.relpath(out, user_paths(self.user).folder)}
-        self.evaluation = self.evaluate(out)
-        result["evaluation"] = self.evaluation
+        result["evaluation"] = self.evaluate(out)
         return result
 
     def models(self) -> list[dict]:

@@ -165,7 +165,7 @@ class LiveRunner:
         ended = "ended: the source finished"
         try:
             run_live(profile_path=path, source=source, backend=backend, user=self.user,
-                     console=Console(file=_Discard()), events=events, seconds=request.seconds,
+                     console=Console(quiet=True), events=events, seconds=request.seconds,
                      simulated_seed=1 if request.source.startswith("sim:") else None,
                      hotkeys=False, view=False, stop=self._stop, sinks=[self._tap],
                      on_session=self._attach, keep_simulated=False)
@@ -218,13 +218,3 @@ class LiveRunner:
                 "rates_dps": [round(float(v), 2) for v in block.rates_dps[-1]],
                 "angles_deg": [round(float(v), 2) for v in block.angles_deg[-1]],
                 "angle_names": list(block.site.angle_names)})
-
-
-class _Discard:
-    """A console file that keeps nothing: the page shows the events, not the terminal's lines."""
-
-    def write(self, text: str) -> int:
-        return len(text)
-
-    def flush(self) -> None:
-        pass

@@ -71,9 +71,8 @@ class ProfileStore:
         own = [{"name": p.stem, "editable": True} for p in sorted(self.folder.glob("*.toml"))]
         return own + [{"name": n, "editable": False} for n in bundled.example_profiles()]
 
-    def read(self, name: str) -> dict:
-        """A profile: its text, version, the settings in force (defaults filled in), whether it
-        can be edited, and the checks' notes."""
+    def load(self, name: str) -> dict:
+        """A profile's file as it is: path, whether it can be edited, text and version."""
         path = self.path(name)
         editable = path.is_file()
         if not editable:
@@ -82,9 +81,23 @@ class ProfileStore:
                 raise HmiError(f"no profile {name!r} among {self.user}'s profiles or the examples: "
                                "copy an example first")
         text = path.read_text(encoding="utf-8")
-        profile, notes = self.check(text, str(path))
         return {"name": name, "path": str(path), "editable": editable, "text": text,
-                "version": version_of(text), "profile": profile, "notes": notes}
+                "version": version_of(text)}
+
+    def read(self, name: str) -> dict:
+        """A profile: its text, version, the settings in force (defaults filled in), whether it
+        can be edited, and the checks' notes. A profile that fails a check beyond the schema (a
+        range of motion measured since made the screen unreachable, a gesture the model no longer
+        knows) is still read, with ``problem`` saying what to change: it must stay mendable."""
+        from hmi.profiles.schema import validate
+
+        out = self.load(name)
+        try:
+            profile, notes = self.check(out["text"], out["path"])
+            problem = None
+        except HmiError as exc:
+            profile, notes, problem = validate(tomllib.loads(out["text"]), out["text"], out["path"]), [], str(exc)
+        return {**out, "profile": profile, "notes": notes, "problem": problem}
 
     def check(self, text: str, where: str) -> tuple[dict, list[str]]:
         """Every check ``hmi run`` makes, and the screen reach: (profile, notes), or a one-line
@@ -118,7 +131,7 @@ class ProfileStore:
         from hmi.profiles.editing import changed_text
 
         with self._lock:
-            current = self.read(name)
+            current = self.load(name)
             if not current["editable"]:
                 raise HmiError(f"{name} is an example that ships with wisp-hmi: copy it to edit it")
             if current["version"] != version:
@@ -136,11 +149,9 @@ class ProfileStore:
         the notes, or not ``ok`` with the one-line refusal a save would give."""
         from hmi.profiles.editing import changed_text
 
-        current = self.read(name)
+        current = self.load(name)
         try:
             _, notes = self.check(changed_text(current["text"], current["path"], changes), current["path"])
-        except ConflictError:
-            raise
         except HmiError as exc:
             return {"ok": False, "refusal": str(exc), "notes": []}
         return {"ok": True, "refusal": None, "notes": notes}
@@ -178,7 +189,7 @@ class ProfileStore:
         if first and entries:
             return
         version = version_of(text)
-        if entries and entries[-1]["version"] == version and not first:
+        if entries and entries[-1]["version"] == version:
             return
         folder = self._history_folder(name)
         folder.mkdir(parents=True, exist_ok=True)
@@ -201,9 +212,11 @@ class ProfileStore:
     def diff(self, name: str, number: int) -> list[str]:
         """What changes from saved version ``number`` to the profile as it is now."""
         from hmi.profiles.editing import diff_profiles
+        from hmi.profiles.schema import validate
 
-        old, _ = self.check(self.version_text(name, number), f"{name} version {number}")
-        return diff_profiles(old, self.read(name)["profile"])
+        text = self.version_text(name, number)
+        return diff_profiles(validate(tomllib.loads(text), text, f"{name} version {number}"),
+                             self.read(name)["profile"])
 
     def rollback(self, name: str, number: int, version: str) -> dict:
         return self.save(name, version=version, text=self.version_text(name, number),
@@ -213,7 +226,7 @@ class ProfileStore:
     def export(self, name: str) -> dict:
         """One JSON object a caregiver can keep or move to another computer: the profile's text
         and its history."""
-        current = self.read(name)
+        current = self.load(name)
         history = [{**e, "text": self.version_text(name, e["id"])} for e in self._index(name)] \
             if current["editable"] else []
         return {"format": BUNDLE_FORMAT, "format_version": BUNDLE_VERSION, "name": name,

@@ -42,7 +42,7 @@ class ProfileTrial:
         with self._lock:
             if self._trial is not None:
                 raise HmiError(f"a trial of {self._trial['name']} runs: keep it or revert it first")
-            before = self.store.read(name)
+            before = self.store.load(name)
             saved = self.store.save(name, version=version, changes=changes, text=text,
                                     why=f"on trial ({trial_s:g} s)")
             self._trial = {"name": name, "before_text": before["text"], "version": saved["version"],

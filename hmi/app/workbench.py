@@ -4,10 +4,11 @@ holds one :class:`Workbench` and calls these, the same functions the commands ca
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 from hmi import __version__
-from hmi.app.background import JobRunner
+from hmi.app.background import JobRunner, LinesFile
 from hmi.app.calibration_steps import CalibrationSteps
 from hmi.app.data_home import user_paths
 from hmi.app.gait_sessions import GaitSessions
@@ -38,7 +39,8 @@ class Workbench:
     gait: GaitSessions = field(init=False)
 
     def __post_init__(self) -> None:
-        self.dry_run = _Lines()
+        self.dry_run: deque[str] = deque(maxlen=300)
+        """The dry-run backend's lines (what would have fired), the newest kept for the page."""
         self.runner = LiveRunner(self.user, self._open_backend)
         self.profiles = ProfileStore(self.user, self.screen_px)
         self.trial = ProfileTrial(self.profiles)
@@ -55,8 +57,8 @@ class Workbench:
         if name == "dry-run":
             from hmi.output.dry_run import DryRunOutput
 
-            self.dry_run.lines.clear()
-            return DryRunOutput(self.dry_run, screen_px=self.screen_px, moves=False)
+            self.dry_run.clear()
+            return DryRunOutput(LinesFile(self.dry_run), screen_px=self.screen_px, moves=False)
         return open_output(name, screen_px=self.screen_px)
 
     def user_file(self, relative: str):
@@ -73,7 +75,7 @@ class Workbench:
 
     def status(self) -> dict:
         live = self.runner.status()
-        live["output_lines"] = list(self.dry_run.lines)[-30:]
+        live["output_lines"] = list(self.dry_run)[-30:]
         return {"version": __version__, "user": self.user, "live": live,
                 "trial": self.trial.status(), "trial_last": self.trial.last,
                 "trial_s": self.trial_s, "jobs": self.jobs.status()}
@@ -88,19 +90,3 @@ class Workbench:
                 self.trial.close()
             finally:
                 self.jobs.cancel()
-
-
-class _Lines:
-    """The dry-run backend's lines, kept (the last few hundred) for the page."""
-
-    def __init__(self, keep: int = 300):
-        from collections import deque
-
-        self.lines = deque(maxlen=keep)
-
-    def write(self, text: str) -> None:
-        if text.strip():
-            self.lines.append(text.strip())
-
-    def flush(self) -> None:
-        pass

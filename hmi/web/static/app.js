@@ -215,7 +215,8 @@ async function openProfile(name) {
   $("#profile-copy").hidden = data.editable;
   $("#profile-editor").hidden = !data.editable;
   if (!data.editable) { $("#copy-name").value = "my-" + name; return; }
-  $("#profile-notes").textContent = data.notes.join("; ");
+  $("#profile-notes").textContent = data.problem
+    ? `This profile fails a check now: ${data.problem}. Change it here to mend it.` : data.notes.join("; ");
   const models = await attempt(() => api("GET", "/api/models"));
   state.models = models ? models.models : [];
   const current = data.profile.model.path;
