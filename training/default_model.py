@@ -18,7 +18,7 @@ from hmi.recognition.dataset import load_dataset
 from hmi.recognition.features import default_spec
 from training.export import export_model
 from training.simulated_dataset import write_dataset
-from training.train import TrainSettings, fit, plan_windows
+from training.train import TrainSettings, train_model
 
 OUT = str(bundled.model_path())
 
@@ -31,8 +31,7 @@ def train_simulated_user(user_seed: int, out: str) -> list[str]:
         data = load_dataset(data_dir)
         spec = default_spec(data.channels)
         settings = TrainSettings(seed=0)
-        spec = plan_windows(data, spec, settings)
-        model, labels, x, summary = fit(data, spec, settings)
+        model, labels, spec, x, summary = train_model(data, spec, settings)
         return export_model(model, labels, spec, x, summary, out, settings)
 
 

@@ -19,7 +19,12 @@ from hmi.recognition.onnx_model import FORMAT, VERSION
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
 RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6}
-"""Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions)."""
+"""Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
+threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
+0.5-0.9 there: 0.5 finds more and triggers falsely 3 times as often; docs/recognition.md)."""
+REARM_DIP = 0.05
+"""For a model trained for repeats (``TrainSettings.repeats``): chosen on the earable streams'
+validation parts (0.05 of 0.05-0.2)."""
 
 
 def export_model(model, labels, spec, x_train, summary, out: str, settings) -> list[str]:
@@ -32,7 +37,8 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings) -> l
                           "std": model.members[0].std.flatten().tolist(), "applied": "inside"},
         "window_s": spec.fixed_s or settings.window_s, "hop_s": settings.hop_s,
         "thresholds": {lab: RECOMMENDED_THRESHOLD for lab in labels if lab != "rest"},
-        "postprocess": RECOMMENDED_POSTPROCESS,
+        "postprocess": {**RECOMMENDED_POSTPROCESS, "rearm_dip": REARM_DIP if summary.get("repeats") else 0.0},
+        "durations_s": summary.get("durations_s", {}),
         "training": summary,
         "versions": {"wisp-hmi": __version__, "torch": torch.__version__, "onnx": onnx.__version__,
                      "python": platform.python_version()},

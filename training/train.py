@@ -22,14 +22,14 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from hmi.errors import HmiError
 from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
 from training.augment import AugmentSettings, augment
-from training.model import Ensemble, GestureCNN
+from training.members import fit_cnn_members
+from training.model import Ensemble
 from training.outcome import export_checked, few_takes_advice, progress_lines
 
 POINTS_PER_S = 64 / 3.0
@@ -55,6 +55,10 @@ class TrainSettings:
     mix_prefix_share: float = 0.2
     """Of those, the share cut mid-swing at the window's end: null examples (a shake's
     first swing is not a flick while the second is under way)."""
+    repeats: bool | None = None
+    """Re-arm for one gesture done again and again, closer together than a window is long (the
+    post-processing's ``rearm_dip``): None decides from the data (on when a stream has a gesture
+    following itself within the window), True/False as said (``hmi train --repeats``)."""
     batch_size: int = 128
     """Examples per optimiser step."""
     seed: int = 0
@@ -69,19 +73,46 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     continuous = data.streams or any(t.label == REST for t in data.takes)
     if not continuous or spec.fixed_s > 0:
         return spec
-    durations: dict[str, list[float]] = {}
-    for stream in data.streams:
-        for start, end, label in stream.events:
-            durations.setdefault(label, []).append(end - start)
-    for take in data.takes:
-        if take.label != REST and spec.integrate:
-            rec = take.recording
-            _, x = resample(rec.t_s, rec.x[:, select_channels(list(rec.channels), spec, rec.path)],
-                            spec.rate_hz)
-            durations.setdefault(take.label, []).append(_movement_s(x, spec))
-    typical = max((float(np.median(v)) for k, v in durations.items() if k != REST), default=0.0)
+    durations = label_durations(data, spec, takes=bool(spec.integrate))
+    typical = max(durations.values(), default=0.0)
     window = max(settings.window_s, np.ceil(2 * (typical + 0.8)) / 2)
     return replace(spec, fixed_s=float(window), length=int(round(window * POINTS_PER_S)))
+
+
+def label_durations(data: GestureDataset, spec: FeatureSpec, takes: bool = True) -> dict[str, float]:
+    """Each gesture's median duration (s): its stream labels, and (``takes``) the movement in
+    its takes (:func:`_movement`, or where the take's motion energy is over a quarter of its
+    peak when the spec has no rate channels)."""
+    found: dict[str, list[float]] = {}
+    for stream in data.streams:
+        for start, end, label in stream.events:
+            found.setdefault(label, []).append(end - start)
+    for take in data.takes if takes else []:
+        if take.label == REST:
+            continue
+        rec = take.recording
+        _, x = resample(rec.t_s, rec.x[:, select_channels(list(rec.channels), spec, rec.path)], spec.rate_hz)
+        if spec.integrate:
+            found.setdefault(take.label, []).append(_movement_s(x, spec))
+            continue
+        k = max(1, int(round(0.2 * spec.rate_hz)))
+        energy = np.convolve(np.linalg.norm((x - np.median(x, 0)) / (x.std(0) + 1e-9), axis=1),
+                             np.ones(k) / k, mode="same")
+        active = np.flatnonzero(energy > 0.25 * energy.max()) if energy.max() > 0 else []
+        if len(active):
+            found.setdefault(take.label, []).append((active[-1] - active[0]) / spec.rate_hz)
+    return {lab: float(np.median(v)) for lab, v in found.items() if lab != REST}
+
+
+def repeats_in(data: GestureDataset, window_s: float) -> bool:
+    """Whether a stream has a gesture that starts again within ``window_s`` of its last start."""
+    for stream in data.streams:
+        last: dict[str, float] = {}
+        for start, _, label in sorted(stream.events):
+            if label in last and start - last[label] < window_s:
+                return True
+            last[label] = start
+    return False
 
 
 def _movement(x: np.ndarray, spec: FeatureSpec) -> tuple[int, int]:
@@ -206,6 +237,7 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
 
 def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
     torch.set_num_threads(settings.threads)
+    t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     xs, ys, raw, backgrounds = take_features(data, spec)
     has_null = REST in ys
@@ -224,55 +256,19 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     # at least MIN_EPOCH_EXAMPLES augmented examples an epoch: with one or two takes a gesture
     # would otherwise get a single optimiser step an epoch and the model would never fit them
     copies = max(aug.copies, int(np.ceil(MIN_EPOCH_EXAMPLES / len(x))))
-    members, history = [], []
-    total = settings.members * settings.max_epochs
-    t0 = time.perf_counter()
-    for m in range(settings.members):
-        torch.manual_seed(settings.seed * 1000 + m)
-        member_rng = np.random.default_rng([settings.seed, m])
-        net = GestureCNN(x.shape[1], len(labels), mean, std, width=settings.width)
-        opt = torch.optim.AdamW(net.parameters(), settings.lr, weight_decay=settings.weight_decay)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.max_epochs)
-        best, best_state, since, smooth = np.inf, None, 0, None
-        for epoch in range(settings.max_epochs):
-            net.train()
-            xe, ye = np.repeat(x, copies, 0), np.repeat(y, copies)
-            if mixing:
-                fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
-                                        settings.mix_per_take, window_s, settings.mix_prefix_share)
-                if fx:
-                    xe = np.concatenate([xe, np.stack(fx)])
-                    ye = np.concatenate([ye, [labels.index(v) for v in fy]])
-            xb = torch.from_numpy(augment(xe, names, std, member_rng, aug, rate_channels))
-            yb = torch.from_numpy(ye)
-            order = torch.from_numpy(member_rng.permutation(len(yb)))
-            size = settings.batch_size or len(yb)
-            total_loss = 0.0
-            for k in range(0, len(yb), size):
-                part = order[k:k + size]
-                if len(part) < 2:
-                    continue
-                loss = F.cross_entropy(net(xb[part]), yb[part], label_smoothing=settings.label_smoothing)
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                total_loss += loss.item() * len(part)
-            sched.step()
-            value = total_loss / len(yb)
-            smooth = value if smooth is None else 0.9 * smooth + 0.1 * value
-            if smooth < best - 1e-4:
-                best, since = smooth, 0
-                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
-            else:
-                since += 1
-            if progress:
-                progress(m * settings.max_epochs + epoch + 1, total, value)
-            if since >= settings.patience:
-                break
-        net.load_state_dict(best_state)
-        net.eval()
-        members.append(net)
-        history.append({"member": m, "epochs": epoch + 1, "loss": best})
+
+    def draw(member_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """One epoch's examples: the examples repeated and augmented, takes mixed anew."""
+        xe, ye = np.repeat(x, copies, 0), np.repeat(y, copies)
+        if mixing:
+            fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
+                                    settings.mix_per_take, window_s, settings.mix_prefix_share)
+            if fx:
+                xe = np.concatenate([xe, np.stack(fx)])
+                ye = np.concatenate([ye, [labels.index(v) for v in fy]])
+        return augment(xe, names, std, member_rng, aug, rate_channels), ye
+
+    members, history = fit_cnn_members(x, y, labels, mean, std, draw, settings, progress)
     model = Ensemble(members).eval()
     with torch.no_grad():
         train_acc = float((model(torch.from_numpy(x)).argmax(1).numpy() == y).mean())
@@ -283,12 +279,25 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
                "null_examples": int((y == labels.index(REST)).sum()),
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
+               "durations_s": {k: round(v, 2) for k, v in label_durations(data, spec).items()},
+               "repeats": settings.repeats if settings.repeats is not None else repeats_in(data, window_s),
                "settings": asdict(settings), "augmentation": asdict(aug)}
     return model, labels, x, summary
 
 
 MIN_EPOCH_EXAMPLES = 256
 """Two minibatches of 128."""
+
+
+def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
+    """What `hmi train` does between reading the dataset and exporting (the benchmarks call
+    this, not :func:`fit`, so they measure the command): the window planned for the data,
+    then the fit. Returns (model, labels, planned spec, examples, summary)."""
+    spec = plan_windows(data, spec, settings)
+    model, labels, x, summary = fit(data, spec, settings, progress=progress)
+    return model, labels, spec, x, summary
+
+
 def _at_least_one(text: str) -> int:
     try:
         value = int(text)
@@ -311,6 +320,9 @@ def main(argv=None) -> int:
     parser.add_argument("--members", type=_at_least_one, default=2, help="ensemble size (default 2)")
     parser.add_argument("--epochs", type=_at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
+    parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,
+                        help="the person does one gesture again and again, quicker than a window "
+                             "(each is an event); default: decided from the streams")
     parser.add_argument("--force", action="store_true", help="replace MODEL.onnx (and its card) if they exist")
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -331,18 +343,19 @@ def main(argv=None) -> int:
             spec = default_spec(args.channels)
         else:
             spec = default_spec(available)
-        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs)
-        spec = plan_windows(data, spec, settings)
+        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs,
+                                 repeats=args.repeats)
         if sys.stdout.isatty():
             with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
                           transient=True) as bar:
                 task = bar.add_task("train", total=settings.members * settings.max_epochs, loss=0.0)
-                model, labels, x, summary = fit(
+                model, labels, spec, x, summary = train_model(
                     data, spec, settings,
                     progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))
         else:  # a log, a pipe, the workbench: a line per tenth of the work
-            model, labels, x, summary = fit(data, spec, settings, progress=progress_lines(settings))
+            model, labels, spec, x, summary = train_model(data, spec, settings,
+                                                          progress=progress_lines(settings))
         lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, settings, data)
     except HmiError as exc:
         print(f"hmi train: {exc}", file=sys.stderr)

@@ -56,12 +56,16 @@ class FeatureSpec:
 
 
 def default_spec(available: list[str]) -> FeatureSpec:
-    """Angular rate and specific force when present (the default channels), else all."""
+    """Angular rate and specific force when present (the default channels), else all, each
+    window's mean removed: channels of unknown kind and unit (raw ADC counts, say) have
+    offsets that drift, and a gesture is their change, as the random-convolution peers see
+    it (their kernels sum to zero). Chosen on the validation parts of ActRecTut's streams:
+    event F1 0.945 against 0.912 uncentred, seed 0 (benchmarks/README.md, "Real streams")."""
     rate = [c for c in available if c.startswith("gyro_") and c.endswith(("_dps", "_rps"))]
     acc = [c for c in available if c.startswith("acc_") and c.endswith("_mps2")]
     if rate:
         return FeatureSpec(tuple(rate + acc), integrate=tuple(rate), centre=tuple(acc))
-    return FeatureSpec(tuple(available))
+    return FeatureSpec(tuple(available), centre=tuple(available))
 
 
 def resample(t_s: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:

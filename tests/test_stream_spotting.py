@@ -1,0 +1,138 @@
+"""Spotting one gesture done again and again (the post-processing's re-arming), the gesture
+durations a model carries for it, and the real-stream benchmarks' protocol (split, rest pieces,
+scoring) on known answers."""
+
+import os
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take
+from hmi.recognition.features import FeatureSpec
+from hmi.recognition.postprocess import Hysteresis, PostProcessor
+from training.train import label_durations
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+import stream_protocol as sp  # noqa: E402
+
+
+def repeated(period_s: float, n: int, hop_s: float = 0.1, low: float = 0.72, high: float = 0.95):
+    """The probability of one label while it is done n times, one every period_s: it never falls
+    to rest between performances (a window holds more than one), it only dips."""
+    t = np.arange(0, period_s * n, hop_s)
+    p = low + (high - low) * 0.5 * (1 - np.cos(2 * np.pi * t / period_s))
+    return t, p
+
+
+def run(post: PostProcessor, t, p):
+    return [e for ti, pi in zip(t, p) if (e := post(float(ti), np.array([pi, 1 - pi])))]
+
+
+def test_a_gesture_done_again_and_again_is_one_event_each_time_when_re_arming():
+    t, p = repeated(2.0, 5)
+    plain = PostProcessor(["nod", "rest"], {"nod": 0.5})
+    assert len(run(plain, t, p)) == 1  # today's hysteresis: one long run, one event
+    rearm = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={"nod": 1.2})
+    events = run(rearm, t, p)
+    assert len(events) == 5
+    assert np.allclose(np.diff([e.t_s for e in events[1:]]), 2.0, atol=0.15)  # one per performance
+
+
+def test_re_arming_waits_for_the_gesture_to_be_done_and_needs_a_duration():
+    t, p = repeated(1.0, 6)  # a wobble every second inside one 3-s gesture
+    long_one = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={"nod": 3.0})
+    assert len(run(long_one, t, p)) == 3  # 6 s of it: no more than one event per 0.8 x 3 s
+    unknown = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={})
+    assert len(run(unknown, t, p)) == 1
+
+
+def test_a_small_wobble_is_not_a_new_performance():
+    h = Hysteresis(release=0.3, rearm_dip=0.1, durations_s={"nod": 0.5})
+    from hmi.recognition.postprocess import Decision
+
+    assert h(Decision(0.0, "nod", 0.9), {"nod": 0.9}) is not None
+    trace = [0.88, 0.84, 0.86, 0.9, 0.85, 0.89, 0.91]  # never 0.1 below its peak
+    assert all(h(Decision(0.1 * (k + 1), "nod", v), {"nod": v}) is None for k, v in enumerate(trace))
+
+
+def test_the_model_contract_carries_re_arming_and_durations_to_the_chain():
+    model = SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.5},
+                            contract={"postprocess": {"rearm_dip": 0.05}, "durations_s": {"nod": 1.0}})
+    post = PostProcessor.for_model(model)
+    assert post.hysteresis.rearm_dip == 0.05 and post.hysteresis.durations_s == {"nod": 1.0}
+    old = SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.7}, contract={})
+    assert PostProcessor.for_model(old).hysteresis.rearm_dip == 0.0  # older models: as before
+
+
+def _recording(name, x, rate=50.0, channels=("a", "b")):
+    return Recording(name, np.arange(len(x)) / rate, x, channels)
+
+
+def test_gesture_durations_come_from_stream_labels_and_from_the_movement_in_takes():
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 0.01, (200, 2))  # 4 s, moving from 1.0 s to 2.5 s
+    x[50:125] += np.sin(np.linspace(0, 3 * np.pi, 75))[:, None] * [1.0, 0.5]
+    stream = Stream("s", _recording("s", rng.normal(0, 0.01, (500, 2))), [(1.0, 2.0, "tap"), (5.0, 6.5, "tap")])
+    data = GestureDataset("d", takes=[Take("wave", _recording("w", x)), Take(REST, _recording("r", x * 0))],
+                          streams=[stream])
+    found = label_durations(data, FeatureSpec(("a", "b")))
+    assert set(found) == {"wave", "tap"}
+    assert found["tap"] == pytest.approx(1.25)
+    assert found["wave"] == pytest.approx(1.5, abs=0.25)
+
+
+def test_the_stream_protocol_splits_in_time_and_scores_as_hmi_evaluate_does():
+    t = np.arange(0, 100, 0.05)
+    truth = [(float(s), float(s) + 1.5, lab) for s, lab in zip(range(5, 95, 6), "abc" * 5)]
+    st = sp.Stream("x", t, np.zeros((len(t), 2)), ("a", "b"), truth)
+    (split,) = sp.split_unit([st], 2)
+    assert [g[2] for g in split.train] == list("abcabc")
+    assert split.t_split == pytest.approx(truth[5][1] + 1.0)
+    assert any(split.t_mid == g[0] for g in truth)  # the middle moved to a gesture's start
+    val, rep = split.gestures("validation"), split.gestures("report")
+    assert val and rep and set(val).isdisjoint(rep) and len(val) + len(rep) == len(truth) - 6
+    hit = [sp.Detection(g[1] + 0.5, g[2]) for g in rep[:3]]  # within 1 s of the end
+    late = [sp.Detection(rep[3][1] + 1.5, rep[3][2])]  # too late: a false trigger and a miss
+    f1, false, null_min = sp.score([split], [hit + late], "report")
+    p, r = 3 / 4, 3 / len(rep)
+    assert f1 == pytest.approx(2 * p * r / (p + r)) and false == 1
+    assert null_min == pytest.approx(split.null_s("report") / 60)
+
+
+def test_the_stream_protocol_takes_rest_from_pauses_of_a_second_or_more():
+    t = np.arange(0, 30, 0.02)
+    truth = [(2.0, 3.0, "a"), (3.5, 4.5, "a"), (8.0, 9.0, "b"), (20.0, 21.0, "a"), (25.0, 26.0, "b")]
+    st = sp.Stream("x", t, np.zeros((len(t), 2)), ("a", "b"), truth)
+    takes = sp.training_takes(sp.split_unit([st], 1))
+    gestures = [tk for tk in takes if tk.label != REST]
+    assert [tk.label for tk in gestures] == ["a", "b"]
+    rests = [tk.recording for tk in takes if tk.label == REST]
+    assert rests and all(r.t_s[-1] >= sp.REST_MIN_S - 0.05 for r in rests)
+    assert all(r.t_s[-1] <= sp.REST_PIECE_S + 0.05 for r in rests)
+    # nothing from the 0.5-s pause between the first two, nor from the second "a" (not a training take)
+    starts = [float(r.path.split("@")[1]) for r in rests]
+    assert not any(2.9 < s < 4.4 for s in starts)
+
+
+def test_repeats_are_decided_from_streams_where_a_gesture_follows_itself_within_a_window():
+    from training.train import repeats_in
+
+    rec = _recording("s", np.zeros((1000, 2)))
+    apart = GestureDataset("d", streams=[Stream("s", rec, [(1.0, 2.0, "a"), (2.5, 3.5, "b"), (5.0, 6.0, "a")])])
+    close = GestureDataset("d", streams=[Stream("s", rec, [(1.0, 2.0, "a"), (3.0, 4.0, "a")])])
+    assert not repeats_in(apart, 3.0)  # "a" again 4 s later: hysteresis alone tells them apart
+    assert repeats_in(close, 3.0)
+    assert not repeats_in(GestureDataset("d", takes=[Take("a", rec)]), 3.0)  # takes say nothing
+
+
+def test_channels_of_unknown_kind_lose_each_windows_mean_so_a_drifting_offset_does_not_move_them():
+    from hmi.recognition.features import default_spec, window_features
+
+    spec = default_spec(["hand_acc_x", "hand_gyro_x"])  # raw counts: no unit in the names
+    assert spec.centre == spec.channels and not spec.integrate
+    rng = np.random.default_rng(3)
+    x = rng.normal(0, 1, (150, 2))
+    drifted = x + [2000.0, -350.0]  # the same movement on another offset
+    assert np.allclose(window_features(x, spec), window_features(drifted, spec), atol=1e-3)

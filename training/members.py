@@ -1,0 +1,60 @@
+"""The ensemble's members, trained on the examples :func:`training.train.fit` draws.
+
+``draw(rng)`` gives one epoch's examples (augmented takes, takes mixed over the user's
+activity, rest) as numpy arrays; each member has its own seed and its own draws.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from training.model import GestureCNN
+
+
+def fit_cnn_members(x, y, labels, mean, std, draw, settings, progress=None):
+    """Every layer trained: AdamW on minibatches, cosine schedule, early stopping on the
+    smoothed loss, the best state kept."""
+    members, history = [], []
+    total = settings.members * settings.max_epochs
+    for m in range(settings.members):
+        torch.manual_seed(settings.seed * 1000 + m)
+        member_rng = np.random.default_rng([settings.seed, m])
+        net = GestureCNN(x.shape[1], len(labels), mean, std, width=settings.width)
+        opt = torch.optim.AdamW(net.parameters(), settings.lr, weight_decay=settings.weight_decay)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.max_epochs)
+        best, best_state, since, smooth = np.inf, None, 0, None
+        for epoch in range(settings.max_epochs):
+            net.train()
+            xe, ye = draw(member_rng)
+            xb, yb = torch.from_numpy(xe), torch.from_numpy(ye)
+            order = torch.from_numpy(member_rng.permutation(len(yb)))
+            size = settings.batch_size or len(yb)
+            total_loss = 0.0
+            for k in range(0, len(yb), size):
+                part = order[k:k + size]
+                if len(part) < 2:
+                    continue
+                loss = F.cross_entropy(net(xb[part]), yb[part], label_smoothing=settings.label_smoothing)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total_loss += loss.item() * len(part)
+            sched.step()
+            value = total_loss / len(yb)
+            smooth = value if smooth is None else 0.9 * smooth + 0.1 * value
+            if smooth < best - 1e-4:
+                best, since = smooth, 0
+                best_state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+            else:
+                since += 1
+            if progress:
+                progress(m * settings.max_epochs + epoch + 1, total, value)
+            if since >= settings.patience:
+                break
+        net.load_state_dict(best_state)
+        net.eval()
+        members.append(net)
+        history.append({"member": m, "kind": "cnn", "epochs": epoch + 1, "loss": best})
+    return members, history
