@@ -1,0 +1,233 @@
+"""Issue 13's protocol for spotting gestures in real continuous streams, shared by the stream
+benchmarks (bench_actrectut.py, bench_earable_streams.py).
+
+A *unit* is what one model is trained for: a person's session (ActRecTut), or a session's
+streams (earable). For k takes: the first k performances of each gesture train; each stream up
+to 1 s after the end of its last training performance is its training part, and its unlabelled
+time there gives the rest examples (pieces of up to 4 s every 2 s, none under 1 s). The rest of
+each stream is split in time at its middle: the first half is the **validation** part (where a
+setting may be chosen: the benchmarks print ours at several thresholds there), the second half
+the **report** part (scored with the model's own recommended settings only, never used to choose
+anything). Scored as ``hmi evaluate`` scores streams: a detection hits a gesture of its label from
+its start to 1 s after its end, once; every other detection is a false trigger, counted with the
+unlabelled minutes of the part.
+
+Ours: ``hmi train``'s own path (:func:`training.train.train_model`: the window planned for the
+data, the fit) and export, then the exported model run live by ``StreamRecognizer``. Peers
+(aeon, when installed; the issue's recipe): MiniRocket and MultiRocket-Hydra on 3-s windows
+every 0.5 s, a window labelled with the training gesture covering most of it (or most of the
+gesture, for one shorter than half a window: the earable's head gestures), else rest; a
+detection when two windows in a row say the same gesture.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
+from hmi.recognition.evaluation import match_events
+from hmi.recognition.features import default_spec
+from hmi.recognition.onnx_model import GestureModel
+from hmi.recognition.recognizer import recognize_recording
+from training.export import export_model
+from training.train import TrainSettings, train_model
+
+MARGIN_S = 0.25
+REST_PIECE_S, REST_STEP_S, REST_MIN_S = 4.0, 2.0, 1.0
+WINDOW_S, HOP_S = 3.0, 0.5
+THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
+"""Ours on the validation part at each of these (the model's own threshold replaced)."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    t_s: float
+    label: str
+
+
+@dataclass
+class Stream:
+    name: str
+    t: np.ndarray
+    x: np.ndarray
+    channels: tuple[str, ...]
+    truth: list[tuple[float, float, str]]
+
+
+def read_stream(path: str) -> Stream:
+    with open(path, encoding="utf-8") as fh:
+        channels = tuple(fh.readline().strip().split(",")[1:])
+    a = np.loadtxt(path, delimiter=",", skiprows=1)
+    labels = np.genfromtxt(path[:-4] + ".labels.csv", delimiter=",", skip_header=1, dtype=None,
+                           encoding="utf-8")
+    truth = sorted((float(s), float(e), str(lab)) for s, e, lab in np.atleast_1d(labels))
+    return Stream(os.path.basename(path)[:-4], a[:, 0], a[:, 1:].astype(float), channels, truth)
+
+
+@dataclass
+class Split:
+    """One stream cut for k takes: training performances, the part edges, the test gestures."""
+
+    stream: Stream
+    train: list
+    t_split: float
+    t_mid: float
+
+    def part(self, which: str) -> tuple[float, float]:
+        return (self.t_split, self.t_mid) if which == "validation" else (self.t_mid, float(self.stream.t[-1]))
+
+    def gestures(self, which: str):
+        a, b = self.part(which)
+        return [g for g in self.stream.truth if a <= g[0] < b]
+
+    def null_s(self, which: str) -> float:
+        a, b = self.part(which)
+        return sum(e - s for s, e in unlabelled(a, b, self.stream.truth))
+
+
+def split_unit(streams: list[Stream], k: int) -> list[Split]:
+    seen: dict[str, int] = {}
+    out = []
+    for st in streams:
+        train = []
+        for g in st.truth:
+            if seen.get(g[2], 0) < k:
+                seen[g[2]] = seen.get(g[2], 0) + 1
+                train.append(g)
+        t_split = (max(e for _, e, _ in train) + 1.0) if train else float(st.t[0])
+        middle = 0.5 * (t_split + float(st.t[-1]))  # moved to a gesture's start: none straddles it
+        t_mid = min((s for s, _, _ in st.truth if s >= middle), default=middle)
+        out.append(Split(st, train, t_split, t_mid))
+    return out
+
+
+def unlabelled(t0: float, t1: float, truth) -> list[tuple[float, float]]:
+    """The stretches of [t0, t1] outside every labelled gesture."""
+    out, cur = [], t0
+    for s, e, _ in truth:
+        if e <= t0 or s >= t1:
+            continue
+        if s > cur:
+            out.append((cur, min(s, t1)))
+        cur = max(cur, e)
+    if cur < t1:
+        out.append((cur, t1))
+    return out
+
+
+def cut(st: Stream, a: float, b: float, name: str) -> Recording:
+    sel = (st.t >= a) & (st.t <= b)
+    return Recording(name, st.t[sel] - st.t[sel][0], st.x[sel], st.channels)
+
+
+def training_takes(splits: list[Split]) -> list[Take]:
+    takes = []
+    for sp in splits:
+        st = sp.stream
+        takes += [Take(lab, cut(st, s - MARGIN_S, e + MARGIN_S, f"{st.name}:{lab}@{s:.1f}"))
+                  for s, e, lab in sp.train]
+        for a, b in unlabelled(float(st.t[0]), sp.t_split, st.truth):
+            for s in np.arange(a, max(b - REST_MIN_S, a) + 1e-9, REST_STEP_S):
+                if min(s + REST_PIECE_S, b) - s >= REST_MIN_S:
+                    takes.append(Take(REST, cut(st, s, min(s + REST_PIECE_S, b), f"{st.name}:rest@{s:.1f}")))
+    return takes
+
+
+def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, post: dict | None = None):
+    """Train on the training parts; the detections on each stream's test part at the model's
+    own thresholds and at each of THRESHOLDS: {threshold or None: [detections per split]}.
+    ``post`` overrides the model's recommended post-processing (to compare on validation)."""
+    data = GestureDataset("unit", takes=training_takes(splits))
+    channels = splits[0].stream.channels
+    settings = replace(settings or TrainSettings(), seed=seed)
+    t0 = time.perf_counter()
+    model, labels, spec, xs, summary = train_model(data, default_spec(list(channels)), settings)
+    train_s = time.perf_counter() - t0
+    out = {}
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "m.onnx")
+        export_model(model, labels, spec, xs, summary, path, settings)
+        size_kb = os.path.getsize(path) / 1024
+        for thr in (None, *THRESHOLDS):
+            gm = GestureModel(path, threads=1)
+            gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
+            if thr is not None:
+                gm.thresholds = {lab: thr for lab in gm.thresholds}
+            found = []
+            for sp in splits:
+                sel = sp.stream.t >= sp.t_split
+                events, _ = recognize_recording(gm, sp.stream.t[sel], sp.stream.x[sel], list(channels),
+                                                sp.stream.name)
+                found.append([Detection(e.t_s, e.label) for e in events])
+            out[thr] = found
+    return out, train_s, size_kb
+
+
+PEERS = ("MiniRocket", "MultiRocket-Hydra")
+
+
+def peer(splits: list[Split], name: str):
+    """A sliding-window peer's detections on each split's test part; None without aeon."""
+    try:
+        from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
+    except ImportError:
+        return None
+    xs, ys, tests = [], [], []
+    for sp in splits:
+        st = sp.stream
+        rate = 1.0 / float(np.median(np.diff(st.t)))
+        n = int(round(WINDOW_S * rate))
+        starts = np.arange(0, len(st.t) - n, int(round(HOP_S * rate)))
+        ends = st.t[starts + n - 1]
+        others = [g for g in st.truth if g not in sp.train and g[1] <= sp.t_split]
+        for i, end in zip(starts, ends):
+            a = st.t[i]
+            if end <= sp.t_split and not any(min(end, e) > max(a, s) for s, e, _ in others):
+                xs.append(st.x[i:i + n].T)
+                ys.append(_cover(a, end, sp.train))
+        test = st.t[starts] >= sp.t_split
+        tests.append((np.stack([st.x[i:i + n].T for i in starts[test]]), ends[test]))
+    n_min = min(x.shape[-1] for x in xs + [t[0] for t in tests])
+    make = MiniRocketClassifier if name == "MiniRocket" else MultiRocketHydraClassifier
+    clf = make(random_state=0).fit(np.stack([x[:, :n_min] for x in xs]), np.array(ys))
+    found = []
+    for windows, ends in tests:
+        pred = clf.predict(windows[:, :, :n_min])
+        out, last, fired = [], None, None
+        for when, p in zip(ends, pred):
+            if p != REST and p == last and p != fired:
+                out.append(Detection(float(when), str(p)))
+                fired = p
+            if p == REST:
+                fired = None
+            last = p
+        found.append(out)
+    return found
+
+
+def _cover(a: float, b: float, train) -> str:
+    """The training gesture covering most of [a, b] (over half of it, or, for a gesture shorter
+    than half a window, over half of the gesture), else rest."""
+    best, cover = REST, 0.0
+    for s, e, lab in train:
+        c = min(b, e) - max(a, s)
+        need = 0.5 * (b - a) if e - s >= 0.5 * (b - a) else 0.5 * (e - s)
+        if c > need and c > cover:
+            best, cover = lab, c
+    return best
+
+
+def score(splits: list[Split], found, which: str) -> tuple[float, int, float]:
+    """Event F1, false triggers and the null minutes they were counted over, for one part."""
+    hits = false = missed = 0
+    for sp, dets in zip(splits, found):
+        a, b = sp.part(which)
+        h, f, m, _ = match_events([d for d in dets if a <= d.t_s < b], sp.gestures(which))
+        hits, false, missed = hits + h, false + f, missed + m
+    p, r = hits / max(hits + false, 1), hits / max(hits + missed, 1)
+    return 2 * p * r / max(p + r, 1e-12), false, sum(sp.null_s(which) for sp in splits) / 60.0

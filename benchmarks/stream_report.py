@@ -1,0 +1,61 @@
+"""Printing for the stream benchmarks: ours on the validation part at each threshold, then ours
+(the model's own settings) and the peers on the report part, per unit and k."""
+
+from __future__ import annotations
+
+import numpy as np
+import stream_protocol as sp
+
+
+def add_protocol_arguments(ap) -> None:
+    """The stream benchmarks' shared options: without peers, settings to try on validation."""
+    ap.add_argument("--no-peer", action="store_true")
+    ap.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
+                    help="training settings to try on the validation part, e.g. members=3")
+    ap.add_argument("--post", nargs="+", default=[], metavar="NAME=VALUE",
+                    help="post-processing to try on the validation part, e.g. rearm_dip=0.1")
+
+
+def post_from(pairs: list[str]) -> dict[str, float]:
+    return {name: float(value) for name, value in (p.split("=", 1) for p in pairs)}
+
+
+def splits_null(splits) -> float:
+    return sum(s.null_s("validation") for s in splits) / 60.0
+
+
+def run_units(units: dict[str, list[sp.Stream]], takes: list[int], seeds: list[int], with_peers: bool,
+              settings=None, post: dict | None = None) -> dict:
+    """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
+    pooled: dict[float, list[float]] = {}
+    print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
+          f"{'report F1 (mean±sd)':>19s} {'FT (null min)':>14s} {'train s':>7s} {'KB':>5s}   peers on the report part")
+    for k in takes:
+        for name, streams in units.items():
+            splits = sp.split_unit(streams, k)
+            runs = [sp.ours(splits, seed, settings, post) for seed in seeds]
+            val = {thr: np.mean([sp.score(splits, r[0][thr], "validation")[0] for r in runs])
+                   for thr in sp.THRESHOLDS}
+            val_ft = {thr: np.mean([sp.score(splits, r[0][thr], "validation")[1] for r in runs])
+                      for thr in sp.THRESHOLDS}
+            for thr, v in val.items():
+                pooled.setdefault(thr, []).append(v)
+            rep = [sp.score(splits, r[0][None], "report") for r in runs]
+            f1 = np.array([r[0] for r in rep])
+            line = (f"{name:>10s} {k:2d} {' '.join(f'{v:.3f}' for v in val.values()):>34s} "
+                    f"{f1.mean():11.3f} ± {f1.std():.3f} {np.mean([r[1] for r in rep]):5.1f} ({rep[0][2]:5.1f}) "
+                    f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f}  ")
+            if with_peers:
+                for peer in sp.PEERS:
+                    found = sp.peer(splits, peer)
+                    if found is None:
+                        line += " (no aeon: ./run peers)"
+                        break
+                    pf1, pft, _ = sp.score(splits, found, "report")
+                    line += f" {peer} {pf1:.3f} FT {pft};"
+            print(line, flush=True)
+            print(f"{'':>13s} false triggers on the validation part ({splits_null(splits):.1f} null min) at "
+                  + ", ".join(f"{t:g}: {v:.1f}" for t, v in val_ft.items()), flush=True)
+    print("pooled validation F1 by threshold: " +
+          ", ".join(f"{t:g}: {np.mean(v):.3f}" for t, v in pooled.items()))
+    return pooled

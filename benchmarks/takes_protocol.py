@@ -1,0 +1,138 @@
+"""Issue 13's protocol for isolated takes, shared by bench_digits.py and bench_earable.py.
+
+A *unit* (one person, or one session) has each gesture's performances in time order. For k
+takes the first k of each gesture train; the later ones are split in two by order: the first
+half is the **validation** part (ours only: where a setting may be chosen), the second the
+**report** part, scored for ours (mean ± sd over the seeds) and for the peers — MiniRocket,
+MultiRocket-Hydra and 1-NN DTW from aeon, on the same takes resampled to 128 points — in the
+same run. Ours is `hmi train`'s own path (training.train.train_model, the export, the exported
+model under onnxruntime).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from hmi.recognition.dataset import GestureDataset, Recording, Take
+from hmi.recognition.evaluation import evaluate_takes
+from hmi.recognition.features import default_spec
+from hmi.recognition.onnx_model import GestureModel
+from training.export import export_model
+from training.train import TrainSettings, train_model
+
+PEERS = ("MiniRocket", "MultiRocket-Hydra", "1-NN DTW")
+TIMES: dict[str, tuple[float, float]] = {}
+"""The last peers run: (fit s, predict s per window), one thread, beside ours."""
+
+
+def split_takes(unit: dict[str, list[Recording]], k: int):
+    """(train, validation, report) lists of (label, recording)."""
+    train, val, rep = [], [], []
+    for g in sorted(unit):
+        later = unit[g][k:]
+        half = len(later) // 2
+        train += [(g, r) for r in unit[g][:k]]
+        val += [(g, r) for r in later[:half]]
+        rep += [(g, r) for r in later[half:]]
+    return train, val, rep
+
+
+def ours(train, parts, channels, seed: int, settings: TrainSettings | None = None):
+    """Accuracy on each of ``parts`` (lists of (label, recording)), training seconds, model KB
+    and inference times per window (s, one thread)."""
+    data = GestureDataset("unit", takes=[Take(lab, r) for lab, r in train])
+    settings = replace(settings or TrainSettings(), seed=seed)
+    t0 = time.perf_counter()
+    model, labels, spec, x, summary = train_model(data, default_spec(list(channels)), settings)
+    train_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "m.onnx")
+        export_model(model, labels, spec, x, summary, path, settings)
+        size_kb = os.path.getsize(path) / 1024
+        gm = GestureModel(path, threads=1)
+        accs = [evaluate_takes(gm, GestureDataset("part", takes=[Take(lab, r) for lab, r in part]))["accuracy"]
+                for part in parts]
+        times = []
+        for _ in range(100):
+            t = time.perf_counter()
+            gm.predict(x[:1])
+            times.append(time.perf_counter() - t)
+    return accs, train_s, size_kb, times
+
+
+def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
+    idx = np.linspace(rec.t_s[0], rec.t_s[-1], n)
+    return np.stack([np.interp(idx, rec.t_s, rec.x[:, i]) for i in range(rec.x.shape[1])])
+
+
+def peers(train, test) -> dict[str, float] | None:
+    """Each peer's accuracy on ``test``, or None without aeon (a benchmark-only dependency:
+    ``./run peers``)."""
+    try:
+        from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
+        from aeon.distances import dtw_distance
+    except ImportError:
+        return None
+    xtr = np.stack([fixed_length(r) for _, r in train])
+    xte = np.stack([fixed_length(r) for _, r in test])
+    ytr = np.array([lab for lab, _ in train])
+    yte = np.array([lab for lab, _ in test])
+    out = {}
+    for name, make in (("MiniRocket", MiniRocketClassifier), ("MultiRocket-Hydra", MultiRocketHydraClassifier)):
+        t0 = time.perf_counter()
+        clf = make(random_state=0, n_jobs=1).fit(xtr, ytr)
+        t1 = time.perf_counter()
+        out[name] = float((clf.predict(xte) == yte).mean())
+        TIMES[name] = (t1 - t0, (time.perf_counter() - t1) / len(xte))
+
+    def z(x):  # 1-NN DTW on z-normalised series
+        return (x - x.mean(axis=-1, keepdims=True)) / (x.std(axis=-1, keepdims=True) + 1e-9)
+
+    ztr, zte = z(xtr), z(xte)
+    pred = [ytr[int(np.argmin([dtw_distance(q, r) for r in ztr]))] for q in zte]
+    out["1-NN DTW"] = float((np.array(pred) == yte).mean())
+    return out
+
+
+def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: list[int], seeds: list[int],
+              settings: TrainSettings | None = None) -> None:
+    """Print, per k and unit, ours on validation and report parts and the peers on the report
+    part; then, per k, the means over the units (worst unit beside)."""
+    print(f"{'unit':>10s} {'k':>2s} {'ours val':>8s} {'ours report (mean±sd)':>21s} {'train s':>7s} "
+          f"{'KB':>5s} {'p50 ms':>6s} {'p99 ms':>6s}  " + "  ".join(f"{p:>17s}" for p in PEERS))
+    for k in takes:
+        rows = []
+        for name, unit in units.items():
+            train, val, rep = split_takes(unit, k)
+            runs = [ours(train, [val, rep], channels, seed, settings) for seed in seeds]
+            v = np.mean([r[0][0] for r in runs])
+            rp = np.array([r[0][1] for r in runs])
+            times = np.concatenate([r[3] for r in runs])
+            peer = peers(train, rep)
+            rows.append((v, rp.mean(), peer))
+            line = (f"{name:>10s} {k:2d} {v:8.3f} {rp.mean():13.3f} ± {rp.std():.3f} "
+                    f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f} "
+                    f"{1e3 * np.percentile(times, 99):6.3f}  ")
+            line += "  ".join(f"{peer[p]:17.3f}" for p in PEERS) if peer else "peers skipped (./run peers)"
+            print(line, flush=True)
+            if peer:
+                ours_s, ours_ms = np.mean([r[1] for r in runs]), 1e3 * np.median(times)
+                print(f"{'':>13s} timing beside the peers (one thread each; ours trains on "
+                      f"{settings.threads if settings else TrainSettings.threads}): "
+                      + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window (ours / it: "
+                                  f"training {ours_s / f:.2f}, a window {ours_ms / (1e3 * w):.2f})"
+                                  for p, (f, w) in TIMES.items()), flush=True)
+        ours_rep = np.array([r[1] for r in rows])
+        line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
+                f"(worst {ours_rep.min():.3f})")
+        if rows[0][2]:
+            best = max(PEERS, key=lambda p: np.mean([r[2][p] for r in rows]))
+            b = np.array([r[2][best] for r in rows])
+            line += (f"; best peer {best} {b.mean():.3f} (worst {b.min():.3f}); "
+                     f"ours / best {ours_rep.mean() / b.mean():.3f}")
+        print(line, flush=True)
