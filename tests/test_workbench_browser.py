@@ -121,9 +121,10 @@ def test_1b_redo_one_take(page, ui):
     assert (dataset / "shake" / shakes[-1]).read_text() != before
 
 
-def test_2_train_with_progress_then_see_the_evaluation(page):
+def test_2_train_with_progress_then_see_the_evaluation(page, ui):
     go(page, "gestures")
     page.fill("#train-epochs", "60")
+    page.check("#train-repeats")
     page.click("#train")
     until(page, lambda: page.eval_on_selector("#train-progress", "p => p.value") > 0, 120,
           "a training progress line")
@@ -132,6 +133,10 @@ def test_2_train_with_progress_then_see_the_evaluation(page):
     evaluation = page.inner_text("#evaluation")
     assert "Confusion matrix" in evaluation and "False triggers in the rest recordings" in evaluation
     assert re.search(r"accuracy on the takes it was trained on \d+\.\d %", evaluation)
+    from hmi.recognition.onnx_model import GestureModel
+
+    newest = max((ui["home"] / "users" / "default" / "models").glob("*.onnx"), key=lambda p: p.stat().st_mtime)
+    assert GestureModel(str(newest)).contract["postprocess"]["rearm_dip"] > 0  # trained for repeats
     shot(page, "gestures-trained")
 
 

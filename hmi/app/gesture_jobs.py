@@ -169,8 +169,10 @@ class GestureJobs:
         os.replace(path, target)
 
     # training and evaluation -----------------------------------------------------------------
-    def train(self, *, seed: int = 0, epochs: int | None = None, members: int | None = None) -> dict:
-        """``hmi train`` on the dataset in a child process; its progress lines kept."""
+    def train(self, *, seed: int = 0, epochs: int | None = None, members: int | None = None,
+              repeats: bool | None = None) -> dict:
+        """``hmi train`` on the dataset in a child process; its progress lines kept. ``repeats``:
+        ``--repeats`` (True), ``--no-repeats`` (False), or decided from the streams (None)."""
         import importlib.util
 
         if importlib.util.find_spec("torch") is None:
@@ -181,6 +183,7 @@ class GestureJobs:
                 "--seed", str(seed)]
         argv += ["--epochs", str(epochs)] if epochs else []
         argv += ["--members", str(members)] if members else []
+        argv += [] if repeats is None else ["--repeats" if repeats else "--no-repeats"]
         return self.jobs.start("train", self._train, argv, out)
 
     def _train(self, argv: list[str], out: str) -> dict:

@@ -180,7 +180,7 @@ def routes(bench: Workbench) -> list:
 
     def train(data):
         return bench.gestures.train(seed=int(data.get("seed", 0)), epochs=data.get("epochs"),
-                                    members=data.get("members"))
+                                    members=data.get("members"), repeats=bool(data.get("repeats")) or None)
 
     def models(_):
         return {"models": bench.gestures.models()}

@@ -633,7 +633,8 @@ function wire() {
     startJob("/api/gestures/record", { gestures: $("#rec-gestures").value, takes: parseInt($("#rec-takes").value, 10),
       simulate: $("#rec-simulate").checked, fast: $("#rec-fast").checked, source: $("#rec-source").value.trim() }, "recording: follow the prompts");
   };
-  $("#train").onclick = () => startJob("/api/gestures/train", { epochs: parseInt($("#train-epochs").value, 10) || null },
+  $("#train").onclick = () => startJob("/api/gestures/train", { epochs: parseInt($("#train-epochs").value, 10) || null,
+                                                               repeats: $("#train-repeats").checked || null },
     "training started");
   $("#cancel").onclick = () => attempt(() => api("POST", "/api/jobs/cancel"), "cancelled");
   $("#cal-show").onclick = loadCalibration;
