@@ -32,11 +32,11 @@ def main() -> None:
     ap.add_argument("--data", default=DATA)
     add_protocol_arguments(ap)
     args = ap.parse_args()
-    paths = {p: os.path.join(args.data, "streams", f"{p}.csv") for p in args.people}
-    for path in paths.values():
+    for person in args.people:
+        path = os.path.join(args.data, "streams", f"{person}.csv")
         if not os.path.isfile(path):
             raise SystemExit(f"no {path}: give the actrectut-arm-gestures folder with --data DIR")
-    units = {p: [sp.read_stream(path)] for p, path in paths.items()}
+    units = {st.name: [st] for st in sp.load_streams(args.data) if st.name in args.people}
     run_units(units, args.takes, args.seeds, not args.no_peer, settings_from(args.set),
               post_from(args.post))
 

@@ -63,7 +63,7 @@ def main() -> None:
     print(f"{sum(map(len, digits.values()))} takes of {len(digits)} digits from {args.data}; "
           f"seeds {args.seeds}")
     run_units({"digits": digits}, CHANNELS, args.takes, args.seeds, settings_from(args.set))
-    if takes_protocol.peers([], []) is None:
+    if not takes_protocol.peers_available():
         print("peers skipped: aeon is not installed here (it pins numpy below the project's); "
               "`./run peers` runs this benchmark in an environment of its own with them")
 

@@ -22,23 +22,24 @@ from __future__ import annotations
 import argparse
 import glob
 import os
+from dataclasses import replace
 
 import stream_protocol as sp
 from bench_digits import CHANNELS
 from protocol_settings import settings_from
 from stream_report import add_protocol_arguments, post_from, run_units
 
+from hmi.recognition.dataset import Stream
+
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "earable-head-gestures")
 
 
-def load_units(folder: str) -> dict[str, list[sp.Stream]]:
-    units: dict[str, list[sp.Stream]] = {}
-    for path in sorted(glob.glob(os.path.join(folder, "streams", "session*.csv"))):
-        if path.endswith(".labels.csv"):
-            continue
-        st = sp.read_stream(path)
-        st.x, st.channels = st.x[:, :6], CHANNELS
-        units.setdefault(st.name.split("_", 1)[0], []).append(st)
+def load_units(folder: str) -> dict[str, list[Stream]]:
+    """session -> its five streams, accelerometer and gyroscope named as bench_earable.py names them."""
+    units: dict[str, list[Stream]] = {}
+    for st in sp.load_streams(folder):
+        rec = replace(st.recording, x=st.recording.x[:, :6], channels=CHANNELS)
+        units.setdefault(st.name.split("_", 1)[0], []).append(replace(st, recording=rec))
     return units
 
 
@@ -50,10 +51,10 @@ def main() -> None:
     ap.add_argument("--data", default=DATA)
     add_protocol_arguments(ap)
     args = ap.parse_args()
-    units = load_units(args.data)
-    if not units:
+    if not glob.glob(os.path.join(args.data, "streams", "session*.csv")):
         raise SystemExit(f"no streams/session*.csv in {os.path.abspath(args.data)}: give the "
                          "earable-head-gestures folder with --data DIR")
+    units = load_units(args.data)
     if args.sessions:
         units = {k: v for k, v in units.items() if k in args.sessions}
     settings = settings_from(["repeats=True", *args.set])  # what a therapist says of these streams

@@ -22,5 +22,9 @@ def settings_from(pairs: list[str]) -> TrainSettings:
         elif isinstance(default, bool) or name == "repeats":
             values[name] = text.lower() in ("1", "true", "yes")
         else:
-            values[name] = type(default if default is not None else 0.0)(text)
+            kind = type(default if default is not None else 0.0)
+            try:
+                values[name] = kind(text)
+            except ValueError:
+                raise SystemExit(f"--set {pair}: {name} takes a {kind.__name__}, e.g. {name}={default}") from None
     return TrainSettings(**values)

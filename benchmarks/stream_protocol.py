@@ -29,10 +29,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
+from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take, load_dataset
 from hmi.recognition.evaluation import match_events
 from hmi.recognition.features import default_spec
 from hmi.recognition.onnx_model import GestureModel
+from hmi.recognition.postprocess import PostProcessor
 from hmi.recognition.recognizer import recognize_recording
 from training.export import export_model
 from training.train import TrainSettings, train_model
@@ -50,23 +51,10 @@ class Detection:
     label: str
 
 
-@dataclass
-class Stream:
-    name: str
-    t: np.ndarray
-    x: np.ndarray
-    channels: tuple[str, ...]
-    truth: list[tuple[float, float, str]]
-
-
-def read_stream(path: str) -> Stream:
-    with open(path, encoding="utf-8") as fh:
-        channels = tuple(fh.readline().strip().split(",")[1:])
-    a = np.loadtxt(path, delimiter=",", skiprows=1)
-    labels = np.genfromtxt(path[:-4] + ".labels.csv", delimiter=",", skip_header=1, dtype=None,
-                           encoding="utf-8")
-    truth = sorted((float(s), float(e), str(lab)) for s, e, lab in np.atleast_1d(labels))
-    return Stream(os.path.basename(path)[:-4], a[:, 0], a[:, 1:].astype(float), channels, truth)
+def load_streams(folder: str) -> list[Stream]:
+    """The streams of a dataset folder (``streams/<name>.csv`` with ``.labels.csv``), read as
+    ``hmi train`` reads them, their gestures in time order."""
+    return [replace(st, events=sorted(st.events)) for st in load_dataset(folder, min_takes=1).streams]
 
 
 @dataclass
@@ -79,15 +67,16 @@ class Split:
     t_mid: float
 
     def part(self, which: str) -> tuple[float, float]:
-        return (self.t_split, self.t_mid) if which == "validation" else (self.t_mid, float(self.stream.t[-1]))
+        end = float(self.stream.recording.t_s[-1])
+        return (self.t_split, self.t_mid) if which == "validation" else (self.t_mid, end)
 
     def gestures(self, which: str):
         a, b = self.part(which)
-        return [g for g in self.stream.truth if a <= g[0] < b]
+        return [g for g in self.stream.events if a <= g[0] < b]
 
     def null_s(self, which: str) -> float:
         a, b = self.part(which)
-        return sum(e - s for s, e in unlabelled(a, b, self.stream.truth))
+        return sum(e - s for s, e in unlabelled(a, b, self.stream.events))
 
 
 def split_unit(streams: list[Stream], k: int) -> list[Split]:
@@ -95,13 +84,14 @@ def split_unit(streams: list[Stream], k: int) -> list[Split]:
     out = []
     for st in streams:
         train = []
-        for g in st.truth:
+        for g in st.events:
             if seen.get(g[2], 0) < k:
                 seen[g[2]] = seen.get(g[2], 0) + 1
                 train.append(g)
-        t_split = (max(e for _, e, _ in train) + 1.0) if train else float(st.t[0])
-        middle = 0.5 * (t_split + float(st.t[-1]))  # moved to a gesture's start: none straddles it
-        t_mid = min((s for s, _, _ in st.truth if s >= middle), default=middle)
+        t = st.recording.t_s
+        t_split = (max(e for _, e, _ in train) + 1.0) if train else float(t[0])
+        middle = 0.5 * (t_split + float(t[-1]))  # moved to a gesture's start: none straddles it
+        t_mid = min((s for s, _, _ in st.events if s >= middle), default=middle)
         out.append(Split(st, train, t_split, t_mid))
     return out
 
@@ -121,8 +111,9 @@ def unlabelled(t0: float, t1: float, truth) -> list[tuple[float, float]]:
 
 
 def cut(st: Stream, a: float, b: float, name: str) -> Recording:
-    sel = (st.t >= a) & (st.t <= b)
-    return Recording(name, st.t[sel] - st.t[sel][0], st.x[sel], st.channels)
+    rec = st.recording
+    sel = (rec.t_s >= a) & (rec.t_s <= b)
+    return Recording(name, rec.t_s[sel] - rec.t_s[sel][0], rec.x[sel], rec.channels)
 
 
 def training_takes(splits: list[Split]) -> list[Take]:
@@ -131,7 +122,7 @@ def training_takes(splits: list[Split]) -> list[Take]:
         st = sp.stream
         takes += [Take(lab, cut(st, s - MARGIN_S, e + MARGIN_S, f"{st.name}:{lab}@{s:.1f}"))
                   for s, e, lab in sp.train]
-        for a, b in unlabelled(float(st.t[0]), sp.t_split, st.truth):
+        for a, b in unlabelled(float(st.recording.t_s[0]), sp.t_split, st.events):
             for s in np.arange(a, max(b - REST_MIN_S, a) + 1e-9, REST_STEP_S):
                 if min(s + REST_PIECE_S, b) - s >= REST_MIN_S:
                     takes.append(Take(REST, cut(st, s, min(s + REST_PIECE_S, b), f"{st.name}:rest@{s:.1f}")))
@@ -141,31 +132,37 @@ def training_takes(splits: list[Split]) -> list[Take]:
 def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, post: dict | None = None):
     """Train on the training parts; the detections on each stream's test part at the model's
     own thresholds and at each of THRESHOLDS: {threshold or None: [detections per split]}.
-    ``post`` overrides the model's recommended post-processing (to compare on validation)."""
+    ``post`` overrides the model's recommended post-processing (to compare on validation). The
+    model runs once over each test part; each threshold replays its windows' probabilities."""
     data = GestureDataset("unit", takes=training_takes(splits))
-    channels = splits[0].stream.channels
+    channels = list(splits[0].stream.recording.channels)
     settings = replace(settings or TrainSettings(), seed=seed)
     t0 = time.perf_counter()
-    model, labels, spec, xs, summary = train_model(data, default_spec(list(channels)), settings)
+    model, labels, spec, xs, summary = train_model(data, default_spec(channels), settings)
     train_s = time.perf_counter() - t0
-    out = {}
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "m.onnx")
         export_model(model, labels, spec, xs, summary, path, settings)
         size_kb = os.path.getsize(path) / 1024
-        for thr in (None, *THRESHOLDS):
-            gm = GestureModel(path, threads=1)
-            gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
-            if thr is not None:
-                gm.thresholds = {lab: thr for lab in gm.thresholds}
-            found = []
-            for sp in splits:
-                sel = sp.stream.t >= sp.t_split
-                events, _ = recognize_recording(gm, sp.stream.t[sel], sp.stream.x[sel], list(channels),
-                                                sp.stream.name)
-                found.append([Detection(e.t_s, e.label) for e in events])
-            out[thr] = found
+        gm = GestureModel(path, threads=1)
+    gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
+    windows = []
+    for sp in splits:
+        rec = sp.stream.recording
+        sel = rec.t_s >= sp.t_split
+        _, recognizer = recognize_recording(gm, rec.t_s[sel], rec.x[sel], channels, sp.stream.name)
+        windows.append((recognizer.window_times, recognizer.probabilities))
+    own = dict(gm.thresholds)
+    out = {}
+    for thr in (None, *THRESHOLDS):
+        gm.thresholds = own if thr is None else {lab: thr for lab in own}
+        out[thr] = [_replay(PostProcessor.for_model(gm), times, probs) for times, probs in windows]
     return out, train_s, size_kb
+
+
+def _replay(post: PostProcessor, times, probs) -> list[Detection]:
+    """The post-processing chain over a stream's windows, as the live recogniser runs it."""
+    return [Detection(e.t_s, e.label) for t, p in zip(times, probs) if (e := post(t, p)) is not None]
 
 
 PEERS = ("MiniRocket", "MultiRocket-Hydra")
@@ -179,19 +176,19 @@ def peer(splits: list[Split], name: str):
         return None
     xs, ys, tests = [], [], []
     for sp in splits:
-        st = sp.stream
-        rate = 1.0 / float(np.median(np.diff(st.t)))
+        t, x = sp.stream.recording.t_s, sp.stream.recording.x
+        rate = 1.0 / float(np.median(np.diff(t)))
         n = int(round(WINDOW_S * rate))
-        starts = np.arange(0, len(st.t) - n, int(round(HOP_S * rate)))
-        ends = st.t[starts + n - 1]
-        others = [g for g in st.truth if g not in sp.train and g[1] <= sp.t_split]
+        starts = np.arange(0, len(t) - n, int(round(HOP_S * rate)))
+        ends = t[starts + n - 1]
+        others = [g for g in sp.stream.events if g not in sp.train and g[1] <= sp.t_split]
         for i, end in zip(starts, ends):
-            a = st.t[i]
+            a = t[i]
             if end <= sp.t_split and not any(min(end, e) > max(a, s) for s, e, _ in others):
-                xs.append(st.x[i:i + n].T)
+                xs.append(x[i:i + n].T)
                 ys.append(_cover(a, end, sp.train))
-        test = st.t[starts] >= sp.t_split
-        tests.append((np.stack([st.x[i:i + n].T for i in starts[test]]), ends[test]))
+        test = t[starts] >= sp.t_split
+        tests.append((np.stack([x[i:i + n].T for i in starts[test]]), ends[test]))
     n_min = min(x.shape[-1] for x in xs + [t[0] for t in tests])
     make = MiniRocketClassifier if name == "MiniRocket" else MultiRocketHydraClassifier
     clf = make(random_state=0).fit(np.stack([x[:, :n_min] for x in xs]), np.array(ys))

@@ -16,15 +16,24 @@ def add_protocol_arguments(ap) -> None:
                     help="post-processing to try on the validation part, e.g. rearm_dip=0.1")
 
 
+POST_SETTINGS = ("release", "refractory_s", "rearm_dip")
+
+
 def post_from(pairs: list[str]) -> dict[str, float]:
-    return {name: float(value) for name, value in (p.split("=", 1) for p in pairs)}
+    """``--post NAME=VALUE`` pairs as numbers (the post-processing's settings are numbers)."""
+    out = {}
+    for pair in pairs:
+        name, _, text = pair.partition("=")
+        if name not in POST_SETTINGS:
+            raise SystemExit(f"--post {pair}: no post-processing setting {name!r}; they are {', '.join(POST_SETTINGS)}")
+        try:
+            out[name] = float(text)
+        except ValueError:
+            raise SystemExit(f"--post {pair}: give NAME=NUMBER, e.g. rearm_dip=0.1") from None
+    return out
 
 
-def splits_null(splits) -> float:
-    return sum(s.null_s("validation") for s in splits) / 60.0
-
-
-def run_units(units: dict[str, list[sp.Stream]], takes: list[int], seeds: list[int], with_peers: bool,
+def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_peers: bool,
               settings=None, post: dict | None = None) -> dict:
     """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
     pooled: dict[float, list[float]] = {}
@@ -34,10 +43,9 @@ def run_units(units: dict[str, list[sp.Stream]], takes: list[int], seeds: list[i
         for name, streams in units.items():
             splits = sp.split_unit(streams, k)
             runs = [sp.ours(splits, seed, settings, post) for seed in seeds]
-            val = {thr: np.mean([sp.score(splits, r[0][thr], "validation")[0] for r in runs])
-                   for thr in sp.THRESHOLDS}
-            val_ft = {thr: np.mean([sp.score(splits, r[0][thr], "validation")[1] for r in runs])
-                      for thr in sp.THRESHOLDS}
+            scored = {thr: [sp.score(splits, r[0][thr], "validation") for r in runs] for thr in sp.THRESHOLDS}
+            val = {thr: np.mean([f1 for f1, _, _ in v]) for thr, v in scored.items()}
+            val_ft = {thr: np.mean([ft for _, ft, _ in v]) for thr, v in scored.items()}
             for thr, v in val.items():
                 pooled.setdefault(thr, []).append(v)
             rep = [sp.score(splits, r[0][None], "report") for r in runs]
@@ -54,7 +62,7 @@ def run_units(units: dict[str, list[sp.Stream]], takes: list[int], seeds: list[i
                     pf1, pft, _ = sp.score(splits, found, "report")
                     line += f" {peer} {pf1:.3f} FT {pft};"
             print(line, flush=True)
-            print(f"{'':>13s} false triggers on the validation part ({splits_null(splits):.1f} null min) at "
+            print(f"{'':>13s} false triggers on the validation part ({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "
                   + ", ".join(f"{t:g}: {v:.1f}" for t, v in val_ft.items()), flush=True)
     print("pooled validation F1 by threshold: " +
           ", ".join(f"{t:g}: {np.mean(v):.3f}" for t, v in pooled.items()))

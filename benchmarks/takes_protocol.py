@@ -26,8 +26,6 @@ from training.export import export_model
 from training.train import TrainSettings, train_model
 
 PEERS = ("MiniRocket", "MultiRocket-Hydra", "1-NN DTW")
-TIMES: dict[str, tuple[float, float]] = {}
-"""The last peers run: (fit s, predict s per window), one thread, beside ours."""
 
 
 def split_takes(unit: dict[str, list[Recording]], k: int):
@@ -70,25 +68,32 @@ def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
     return np.stack([np.interp(idx, rec.t_s, rec.x[:, i]) for i in range(rec.x.shape[1])])
 
 
-def peers(train, test) -> dict[str, float] | None:
-    """Each peer's accuracy on ``test``, or None without aeon (a benchmark-only dependency:
-    ``./run peers``)."""
-    try:
-        from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
-        from aeon.distances import dtw_distance
-    except ImportError:
+def peers_available() -> bool:
+    """Whether aeon is here (a benchmark-only dependency: ``./run peers``)."""
+    import importlib.util
+
+    return importlib.util.find_spec("aeon") is not None
+
+
+def peers(train, test):
+    """Each peer's accuracy on ``test`` and the random-convolution peers' (fit s, predict s per
+    window) on one thread; None without aeon."""
+    if not peers_available():
         return None
+    from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
+    from aeon.distances import dtw_distance
+
     xtr = np.stack([fixed_length(r) for _, r in train])
     xte = np.stack([fixed_length(r) for _, r in test])
     ytr = np.array([lab for lab, _ in train])
     yte = np.array([lab for lab, _ in test])
-    out = {}
+    out, timing = {}, {}
     for name, make in (("MiniRocket", MiniRocketClassifier), ("MultiRocket-Hydra", MultiRocketHydraClassifier)):
         t0 = time.perf_counter()
         clf = make(random_state=0, n_jobs=1).fit(xtr, ytr)
         t1 = time.perf_counter()
         out[name] = float((clf.predict(xte) == yte).mean())
-        TIMES[name] = (t1 - t0, (time.perf_counter() - t1) / len(xte))
+        timing[name] = (t1 - t0, (time.perf_counter() - t1) / len(xte))
 
     def z(x):  # 1-NN DTW on z-normalised series
         return (x - x.mean(axis=-1, keepdims=True)) / (x.std(axis=-1, keepdims=True) + 1e-9)
@@ -96,7 +101,7 @@ def peers(train, test) -> dict[str, float] | None:
     ztr, zte = z(xtr), z(xte)
     pred = [ytr[int(np.argmin([dtw_distance(q, r) for r in ztr]))] for q in zte]
     out["1-NN DTW"] = float((np.array(pred) == yte).mean())
-    return out
+    return out, timing
 
 
 def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: list[int], seeds: list[int],
@@ -113,7 +118,7 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
             v = np.mean([r[0][0] for r in runs])
             rp = np.array([r[0][1] for r in runs])
             times = np.concatenate([r[3] for r in runs])
-            peer = peers(train, rep)
+            peer, timing = peers(train, rep) or (None, {})
             rows.append((v, rp.mean(), peer))
             line = (f"{name:>10s} {k:2d} {v:8.3f} {rp.mean():13.3f} ± {rp.std():.3f} "
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f} "
@@ -126,7 +131,7 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
                       f"{settings.threads if settings else TrainSettings.threads}): "
                       + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window (ours / it: "
                                   f"training {ours_s / f:.2f}, a window {ours_ms / (1e3 * w):.2f})"
-                                  for p, (f, w) in TIMES.items()), flush=True)
+                                  for p, (f, w) in timing.items()), flush=True)
         ours_rep = np.array([r[1] for r in rows])
         line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
                 f"(worst {ours_rep.min():.3f})")

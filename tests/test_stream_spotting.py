@@ -86,7 +86,7 @@ def test_gesture_durations_come_from_stream_labels_and_from_the_movement_in_take
 def test_the_stream_protocol_splits_in_time_and_scores_as_hmi_evaluate_does():
     t = np.arange(0, 100, 0.05)
     truth = [(float(s), float(s) + 1.5, lab) for s, lab in zip(range(5, 95, 6), "abc" * 5)]
-    st = sp.Stream("x", t, np.zeros((len(t), 2)), ("a", "b"), truth)
+    st = Stream("x", Recording("x", t, np.zeros((len(t), 2)), ("a", "b")), truth)
     (split,) = sp.split_unit([st], 2)
     assert [g[2] for g in split.train] == list("abcabc")
     assert split.t_split == pytest.approx(truth[5][1] + 1.0)
@@ -104,7 +104,7 @@ def test_the_stream_protocol_splits_in_time_and_scores_as_hmi_evaluate_does():
 def test_the_stream_protocol_takes_rest_from_pauses_of_a_second_or_more():
     t = np.arange(0, 30, 0.02)
     truth = [(2.0, 3.0, "a"), (3.5, 4.5, "a"), (8.0, 9.0, "b"), (20.0, 21.0, "a"), (25.0, 26.0, "b")]
-    st = sp.Stream("x", t, np.zeros((len(t), 2)), ("a", "b"), truth)
+    st = Stream("x", Recording("x", t, np.zeros((len(t), 2)), ("a", "b")), truth)
     takes = sp.training_takes(sp.split_unit([st], 1))
     gestures = [tk for tk in takes if tk.label != REST]
     assert [tk.label for tk in gestures] == ["a", "b"]

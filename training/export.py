@@ -21,7 +21,7 @@ RECOMMENDED_THRESHOLD = 0.7
 RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6}
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
 threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
-0.5-0.9 there: 0.5 finds more and triggers falsely 3 times as often; docs/recognition.md)."""
+0.5-0.9 there: 0.5 finds more and triggers falsely about twice as often; benchmarks/README.md)."""
 REARM_DIP = 0.05
 """For a model trained for repeats (``TrainSettings.repeats``): chosen on the earable streams'
 validation parts (0.05 of 0.05-0.2)."""
