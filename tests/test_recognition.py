@@ -301,6 +301,33 @@ def test_a_take_performed_over_activity_adds_its_rates():
         assert f[3, -1] == pytest.approx(15.0, rel=0.02)  # and the turn it was performed over
 
 
+def test_a_take_performed_slower_or_quicker_keeps_its_path():
+    from dataclasses import replace
+
+    from training.train import mixed_examples
+
+    spec = replace(FeatureSpec(("gyro_x_dps",), rate_hz=50.0, length=150, integrate=("gyro_x_dps",)),
+                   fixed_s=3.0)
+    take = np.zeros((120, 1))
+    take[40:80, 0] = 40.0 * np.hanning(40)  # 15.6 degrees in 0.8 s
+    feats, labels = mixed_examples([("nod", take)], [np.zeros((300, 1))], spec,
+                                   np.random.default_rng(0), 40, 3.0, speed=2.0)
+
+    path = np.cumsum(take[:, 0]) / 50.0
+
+    def rise(angle):  # samples from a tenth to nine tenths of the way
+        return int(((angle > 0.1 * path[-1]) & (angle < 0.9 * path[-1])).sum())
+
+    recorded = rise(path)
+    rises = [rise(f[1]) for f in feats]
+    assert min(rises) < 0.7 * recorded and max(rises) > 1.4 * recorded  # quicker and slower
+    assert all(0.45 * recorded <= r <= 2.1 * recorded for r in rises)
+    for f in feats:
+        assert f[1, -1] == pytest.approx(path[-1], rel=0.01)  # the same turn every time
+    same = mixed_examples([("nod", take)], [np.zeros((300, 1))], spec, np.random.default_rng(0), 5, 3.0)[0]
+    assert {rise(f[1]) for f in same} == {recorded}  # speed 1: as recorded
+
+
 def test_the_model_recommends_its_post_processing(model_path):
     model = GestureModel(str(model_path))
     post = PostProcessor.for_model(model)

@@ -6,7 +6,7 @@
 one (fixed live-sized windows when the dataset has rest recordings or streams, else
 trimmed and stretched: :func:`plan_windows`); the null class comes from rest takes,
 unlabelled stream time and partial gestures (a gesture cut short is not the gesture);
-every epoch the takes are also performed anew over the user's own recorded activity
+every epoch the takes are also performed anew, at a new pace, over the user's own recorded activity
 (:func:`mixed_examples`); augmentation per epoch, AdamW on minibatches with a cosine
 schedule, early stopping when the loss stops improving, an ensemble of members with their
 own seeds. Deterministic for a given seed.
@@ -52,6 +52,9 @@ class TrainSettings:
     mix_per_take: float = 5.0
     """Examples per gesture take and epoch, drawn anew every epoch: the take performed
     over the user's own recorded rest and activity (needs rest takes or streams)."""
+    mix_speed: float = 2.0
+    """Those takes performed up to this much slower or quicker (a log-uniform duration factor):
+    a person's first takes for the therapist are seldom the pace of the rest of the day."""
     mix_prefix_share: float = 0.2
     """Of those, the share cut mid-swing at the window's end: null examples (a shake's
     first swing is not a flick while the second is under way)."""
@@ -173,7 +176,7 @@ def take_features(data: GestureDataset, spec: FeatureSpec):
 
 
 def mixed_examples(raw, backgrounds, spec: FeatureSpec, rng: np.random.Generator,
-                   per_take: float, window_s: float, prefix_share: float = 0.0):
+                   per_take: float, window_s: float, prefix_share: float = 0.0, speed: float = 1.0):
     """Gesture takes performed over recorded activity, cut as live windows cut them.
 
     A take's movement (its samples minus its resting level) is added to a stretch of the
@@ -189,6 +192,8 @@ def mixed_examples(raw, backgrounds, spec: FeatureSpec, rng: np.random.Generator
     for _ in range(int(per_take * len(takes))):
         lab, g = takes[rng.integers(len(takes))]
         g = g - 0.5 * (g[:edge].mean(0) + g[-edge:].mean(0))
+        if speed > 1:
+            g = _stretched(g, float(np.exp(rng.uniform(-np.log(speed), np.log(speed)))), spec)
         n = max(win, len(g))
         pieces = []
         while sum(map(len, pieces)) < n:
@@ -205,6 +210,18 @@ def mixed_examples(raw, backgrounds, spec: FeatureSpec, rng: np.random.Generator
         out.append(window_features(window, spec))
         labels.append(REST if cut is not None else lab)
     return out, labels
+
+
+def _stretched(g: np.ndarray, factor: float, spec: FeatureSpec) -> np.ndarray:
+    """A take's movement done over ``factor`` times as long: the same path, so its rates are
+    ``factor`` times smaller (the channels of ``spec.integrate``); other channels keep their
+    values (a specific force's change with the pose does; the amplitude is augmented anyway)."""
+    n = max(2, int(round(len(g) * factor)))
+    at = np.linspace(0, len(g) - 1, n)
+    out = np.stack([np.interp(at, np.arange(len(g)), g[:, k]) for k in range(g.shape[1])], axis=1)
+    rates = [spec.channels.index(c) for c in spec.integrate]
+    out[:, rates] *= (len(g) - 1) / (n - 1)
+    return out
 
 
 def _mid_swing_cut(g: np.ndarray, spec: FeatureSpec, rng: np.random.Generator) -> int | None:
@@ -262,7 +279,8 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
         xe, ye = np.repeat(x, copies, 0), np.repeat(y, copies)
         if mixing:
             fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
-                                    settings.mix_per_take, window_s, settings.mix_prefix_share)
+                                    settings.mix_per_take, window_s, settings.mix_prefix_share,
+                                    settings.mix_speed)
             if fx:
                 xe = np.concatenate([xe, np.stack(fx)])
                 ye = np.concatenate([ye, [labels.index(v) for v in fy]])
