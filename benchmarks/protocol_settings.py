@@ -22,7 +22,7 @@ def settings_from(pairs: list[str]) -> TrainSettings:
         elif isinstance(default, bool) or name == "repeats":
             values[name] = text.lower() in ("1", "true", "yes")
         else:
-            kind = type(default if default is not None else 0.0)
+            kind = int if name == "members" else type(default if default is not None else 0.0)
             try:
                 values[name] = kind(text)
             except ValueError:

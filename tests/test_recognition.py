@@ -445,6 +445,21 @@ def test_match_events_known_answer():
     assert latencies == [pytest.approx(0.5)]
 
 
+def test_a_gesture_with_a_single_take_gets_a_larger_ensemble():
+    from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
+    from training.members import ensemble_size
+    from training.train import TrainSettings
+
+    rec = Recording("r", np.arange(10) / 50.0, np.zeros((10, 1)), ("gyro_x_dps",))
+    one = [Take("nod", rec), Take("shake", rec), Take("shake", rec), Take("rest", rec), Take("rest", rec)]
+    two = one + [Take("nod", rec)]
+    assert ensemble_size(GestureDataset("d", takes=one), TrainSettings()).members == 4
+    assert ensemble_size(GestureDataset("d", takes=two), TrainSettings()).members == 2
+    assert ensemble_size(GestureDataset("d", takes=one), TrainSettings(members=1)).members == 1  # as said
+    streamed = GestureDataset("d", takes=one, streams=[Stream("s", rec, [(0.0, 0.1, "nod")])])
+    assert ensemble_size(streamed, TrainSettings()).members == 2  # the stream shows a second nod
+
+
 def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not_written(tmp_path, dataset):
     import shutil
 

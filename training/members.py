@@ -6,11 +6,34 @@ activity, rest) as numpy arrays; each member has its own seed and its own draws.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from hmi.recognition.dataset import REST
 from training.model import GestureCNN
+
+MEMBERS, SINGLE_TAKE_MEMBERS = 2, 4
+
+
+def ensemble_size(data, settings):
+    """``settings`` with its ensemble size decided: as given, else 4 members when a gesture has
+    a single take (and no stream shows more of it: each member then costs about what one costs
+    with five takes, and the variance between members is largest) and 2 otherwise. On the
+    digits' validation part (1 take, seeds 0-2): 2 members 0.804, 3 0.818, 4 0.832."""
+    if settings.members is not None:
+        return settings
+    counts: dict[str, int] = {}
+    for take in data.takes:
+        if take.label != REST:
+            counts[take.label] = counts.get(take.label, 0) + 1
+    for stream in data.streams:
+        for _, _, label in stream.events:
+            counts[label] = counts.get(label, 0) + 1
+    single = bool(counts) and min(counts.values()) == 1
+    return replace(settings, members=SINGLE_TAKE_MEMBERS if single else MEMBERS)
 
 
 def fit_cnn_members(x, y, labels, mean, std, draw, settings, progress=None):

@@ -42,7 +42,7 @@ def few_takes_advice(data) -> list[str]:
     names = ", ".join(f"{g} ({n})" for g, n in few.items())
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "
-            "than with three to five (on the shared digits set's later takes: 0.58 with one take, "
+            "than with three to five (on the shared digits set's later takes: 0.61 with one take, "
             "0.72 with two, 0.74 with five; benchmarks/README.md); record more takes when the "
             "person can, and train again"]
 

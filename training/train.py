@@ -28,7 +28,7 @@ from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
 from training.augment import AugmentSettings, augment
-from training.members import fit_cnn_members
+from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members
 from training.model import Ensemble
 from training.outcome import export_checked, few_takes_advice, progress_lines
 
@@ -38,7 +38,8 @@ POINTS_PER_S = 64 / 3.0
 
 @dataclass(frozen=True)
 class TrainSettings:
-    members: int = 2
+    members: int | None = None
+    """Ensemble size; None: :func:`ensemble_size` (2, or 4 when a gesture has a single take)."""
     max_epochs: int = 120
     patience: int = 30
     lr: float = 3e-3
@@ -253,6 +254,7 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
 
 
 def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
+    settings = ensemble_size(data, settings)
     torch.set_num_threads(settings.threads)
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
@@ -309,8 +311,9 @@ MIN_EPOCH_EXAMPLES = 256
 
 def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
     """What `hmi train` does between reading the dataset and exporting (the benchmarks call
-    this, not :func:`fit`, so they measure the command): the window planned for the data,
-    then the fit. Returns (model, labels, planned spec, examples, summary)."""
+    this, not :func:`fit`, so they measure the command): the ensemble's size and the window
+    planned for the data, then the fit. Returns (model, labels, planned spec, examples, summary)."""
+    settings = ensemble_size(data, settings)
     spec = plan_windows(data, spec, settings)
     model, labels, x, summary = fit(data, spec, settings, progress=progress)
     return model, labels, spec, x, summary
@@ -335,7 +338,8 @@ def main(argv=None) -> int:
     parser.add_argument("--channels", nargs="+", default=None,
                         help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--members", type=_at_least_one, default=2, help="ensemble size (default 2)")
+    parser.add_argument("--members", type=_at_least_one, default=None,
+                        help=f"ensemble size (default {MEMBERS}; {SINGLE_TAKE_MEMBERS} when a gesture has one take)")
     parser.add_argument("--epochs", type=_at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
     parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,
@@ -361,8 +365,8 @@ def main(argv=None) -> int:
             spec = default_spec(args.channels)
         else:
             spec = default_spec(available)
-        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs,
-                                 repeats=args.repeats)
+        settings = ensemble_size(data, TrainSettings(seed=args.seed, members=args.members,
+                                                     max_epochs=args.epochs, repeats=args.repeats))
         if sys.stdout.isatty():
             with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
