@@ -20,9 +20,10 @@ import argparse
 import glob
 import os
 
-import numpy as np
 from bench_digits import CHANNELS
+from bench_earable_streams import load_units
 from protocol_settings import settings_from
+from stream_protocol import cut
 from takes_protocol import run_units
 
 from hmi.recognition.dataset import Recording
@@ -32,21 +33,16 @@ MARGIN_S = 0.2
 
 
 def load_sessions(folder: str) -> dict[str, dict[str, list[Recording]]]:
-    """session -> gesture -> its performances in time order, each a Recording."""
+    """session -> gesture -> its performances in time order, each a Recording cut from its stream
+    (read as ``hmi train`` reads streams: bench_earable_streams.load_units)."""
     out: dict[str, dict[str, list[Recording]]] = {}
-    for path in sorted(glob.glob(os.path.join(folder, "streams", "session*.csv"))):
-        if path.endswith(".labels.csv"):
-            continue
-        session = os.path.basename(path).split("_", 1)[0]
-        a = np.genfromtxt(path, delimiter=",", skip_header=1)
-        t, x = a[:, 0], a[:, 1:7]
-        labels = np.genfromtxt(path[:-4] + ".labels.csv", delimiter=",", skip_header=1, dtype=None,
-                               encoding="utf-8")
-        for start, end, label in np.atleast_1d(labels):
-            sel = (t >= start - MARGIN_S) & (t <= end + MARGIN_S)
-            if sel.sum() >= 8:
-                out.setdefault(session, {}).setdefault(str(label), []).append(
-                    Recording(f"{path}@{start:.2f}", t[sel] - t[sel][0], x[sel], CHANNELS))
+    for session, streams in load_units(folder).items():
+        for st in streams:
+            t = st.recording.t_s
+            for start, end, label in st.events:
+                if ((t >= start - MARGIN_S) & (t <= end + MARGIN_S)).sum() >= 8:
+                    out.setdefault(session, {}).setdefault(label, []).append(
+                        cut(st, start - MARGIN_S, end + MARGIN_S, f"{st.name}@{start:.2f}"))
     return out
 
 
