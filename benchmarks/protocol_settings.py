@@ -1,11 +1,30 @@
-"""``--set NAME=VALUE`` for the real-data benchmarks: training settings to compare on a
-validation part."""
+"""Shared by the real-data benchmarks: ours trained and exported as ``hmi train`` does it, and
+``--set NAME=VALUE`` (training settings to compare on a validation part)."""
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import tempfile
+import time
 
-from training.train import TrainSettings
+from hmi.recognition.features import default_spec
+from hmi.recognition.onnx_model import GestureModel
+from training.export import export_model
+from training.train import TrainSettings, train_model
+
+
+def trained(data, channels, seed: int, settings: TrainSettings | None = None):
+    """``hmi train``'s own path (training.train.train_model, the export) on ``data``, then the
+    exported model loaded for one thread: (model, training examples, training s, model KB)."""
+    settings = dataclasses.replace(settings or TrainSettings(), seed=seed)
+    t0 = time.perf_counter()
+    model, labels, spec, x, summary = train_model(data, default_spec(list(channels)), settings)
+    train_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "m.onnx")
+        export_model(model, labels, spec, x, summary, path, settings)
+        return GestureModel(path, threads=1), x, train_s, os.path.getsize(path) / 1024
 
 
 def settings_from(pairs: list[str]) -> TrainSettings:

@@ -22,21 +22,16 @@ detection when two windows in a row say the same gesture.
 
 from __future__ import annotations
 
-import os
-import tempfile
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from protocol_settings import trained
 
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take, load_dataset
 from hmi.recognition.evaluation import match_events
-from hmi.recognition.features import default_spec
-from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import PostProcessor
 from hmi.recognition.recognizer import recognize_recording
-from training.export import export_model
-from training.train import TrainSettings, train_model
+from training.train import TrainSettings
 
 MARGIN_S = 0.25
 REST_PIECE_S, REST_STEP_S, REST_MIN_S = 4.0, 2.0, 1.0
@@ -134,17 +129,8 @@ def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, 
     own thresholds and at each of THRESHOLDS: {threshold or None: [detections per split]}.
     ``post`` overrides the model's recommended post-processing (to compare on validation). The
     model runs once over each test part; each threshold replays its windows' probabilities."""
-    data = GestureDataset("unit", takes=training_takes(splits))
     channels = list(splits[0].stream.recording.channels)
-    settings = replace(settings or TrainSettings(), seed=seed)
-    t0 = time.perf_counter()
-    model, labels, spec, xs, summary = train_model(data, default_spec(channels), settings)
-    train_s = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "m.onnx")
-        export_model(model, labels, spec, xs, summary, path, settings)
-        size_kb = os.path.getsize(path) / 1024
-        gm = GestureModel(path, threads=1)
+    gm, _, train_s, size_kb = trained(GestureDataset("unit", takes=training_takes(splits)), channels, seed, settings)
     gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
     windows = []
     for sp in splits:

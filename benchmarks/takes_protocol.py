@@ -11,19 +11,14 @@ model under onnxruntime).
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
-from dataclasses import replace
 
 import numpy as np
+from protocol_settings import trained
 
 from hmi.recognition.dataset import GestureDataset, Recording, Take
 from hmi.recognition.evaluation import evaluate_takes
-from hmi.recognition.features import default_spec
-from hmi.recognition.onnx_model import GestureModel
-from training.export import export_model
-from training.train import TrainSettings, train_model
+from training.train import TrainSettings
 
 PEERS = ("MiniRocket", "MultiRocket-Hydra", "1-NN DTW")
 
@@ -43,23 +38,15 @@ def split_takes(unit: dict[str, list[Recording]], k: int):
 def ours(train, parts, channels, seed: int, settings: TrainSettings | None = None):
     """Accuracy on each of ``parts`` (lists of (label, recording)), training seconds, model KB
     and inference times per window (s, one thread)."""
-    data = GestureDataset("unit", takes=[Take(lab, r) for lab, r in train])
-    settings = replace(settings or TrainSettings(), seed=seed)
-    t0 = time.perf_counter()
-    model, labels, spec, x, summary = train_model(data, default_spec(list(channels)), settings)
-    train_s = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "m.onnx")
-        export_model(model, labels, spec, x, summary, path, settings)
-        size_kb = os.path.getsize(path) / 1024
-        gm = GestureModel(path, threads=1)
-        accs = [evaluate_takes(gm, GestureDataset("part", takes=[Take(lab, r) for lab, r in part]))["accuracy"]
-                for part in parts]
-        times = []
-        for _ in range(100):
-            t = time.perf_counter()
-            gm.predict(x[:1])
-            times.append(time.perf_counter() - t)
+    gm, x, train_s, size_kb = trained(GestureDataset("unit", takes=[Take(lab, r) for lab, r in train]),
+                                      channels, seed, settings)
+    accs = [evaluate_takes(gm, GestureDataset("part", takes=[Take(lab, r) for lab, r in part]))["accuracy"]
+            for part in parts]
+    times = []
+    for _ in range(100):
+        t = time.perf_counter()
+        gm.predict(x[:1])
+        times.append(time.perf_counter() - t)
     return accs, train_s, size_kb, times
 
 

@@ -311,9 +311,9 @@ MIN_EPOCH_EXAMPLES = 256
 
 def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
     """What `hmi train` does between reading the dataset and exporting (the benchmarks call
-    this, not :func:`fit`, so they measure the command): the ensemble's size and the window
-    planned for the data, then the fit. Returns (model, labels, planned spec, examples, summary)."""
-    settings = ensemble_size(data, settings)
+    this, not :func:`fit`, so they measure the command): the window planned for the data,
+    then the fit (which decides the ensemble's size). Returns (model, labels, planned spec,
+    examples, summary)."""
     spec = plan_windows(data, spec, settings)
     model, labels, x, summary = fit(data, spec, settings, progress=progress)
     return model, labels, spec, x, summary

@@ -60,7 +60,7 @@ def default_spec(available: list[str]) -> FeatureSpec:
     window's mean removed: channels of unknown kind and unit (raw ADC counts, say) have
     offsets that drift, and a gesture is their change, as the random-convolution peers see
     it (their kernels sum to zero). Chosen on the validation parts of ActRecTut's streams:
-    event F1 0.945 against 0.912 uncentred, seed 0 (benchmarks/README.md, "Real streams")."""
+    event F1 0.945 against 0.912 uncentred, seed 0 (benchmarks/README.md, bench_actrectut.py)."""
     rate = [c for c in available if c.startswith("gyro_") and c.endswith(("_dps", "_rps"))]
     acc = [c for c in available if c.startswith("acc_") and c.endswith("_mps2")]
     if rate:
