@@ -124,7 +124,7 @@ def test_1b_redo_one_take(page, ui):
 def test_2_train_with_progress_then_see_the_evaluation(page, ui):
     go(page, "gestures")
     page.fill("#train-epochs", "60")
-    page.check("#train-repeats")
+    page.select_option("#train-repeats", "yes")
     page.click("#train")
     until(page, lambda: page.eval_on_selector("#train-progress", "p => p.value") > 0, 120,
           "a training progress line")

@@ -248,6 +248,8 @@ def test_the_guided_jobs_refuse_what_they_cannot_do_before_starting(ui):
     assert r.status_code == 400 and "knee" in r.json()["error"]
     r = post("/api/gait", {"site": "head", "simulate": True})
     assert r.status_code == 400 and "foot or a shank" in r.json()["error"]
+    r = post("/api/gestures/train", {"repeats": "sometimes"})
+    assert r.status_code == 400 and "give repeats as true" in r.json()["error"]
     r = post("/api/gestures/record", {"gestures": "nod", "takes": "three", "simulate": True})
     assert r.status_code == 400 and "not what the page sends" in r.json()["error"]
     r = post("/api/gestures/record", {"gestures": "nod,nod", "simulate": True})

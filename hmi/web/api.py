@@ -179,8 +179,12 @@ def routes(bench: Workbench) -> list:
         return takes(data)
 
     def train(data):
+        repeats = data.get("repeats")
+        if repeats is not None and not isinstance(repeats, bool):
+            raise HmiError("give repeats as true (each repetition a gesture), false (never) or null (decide from "
+                           "the streams)")
         return bench.gestures.train(seed=int(data.get("seed", 0)), epochs=data.get("epochs"),
-                                    members=data.get("members"), repeats=bool(data.get("repeats")) or None)
+                                    members=data.get("members"), repeats=repeats)
 
     def models(_):
         return {"models": bench.gestures.models()}

@@ -634,7 +634,7 @@ function wire() {
       simulate: $("#rec-simulate").checked, fast: $("#rec-fast").checked, source: $("#rec-source").value.trim() }, "recording: follow the prompts");
   };
   $("#train").onclick = () => startJob("/api/gestures/train", { epochs: parseInt($("#train-epochs").value, 10) || null,
-                                                               repeats: $("#train-repeats").checked || null },
+                                                               repeats: { yes: true, no: false }[$("#train-repeats").value] ?? null },
     "training started");
   $("#cancel").onclick = () => attempt(() => api("POST", "/api/jobs/cancel"), "cancelled");
   $("#cal-show").onclick = loadCalibration;
