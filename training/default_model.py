@@ -3,9 +3,8 @@
 Simulated user (seed 1) with a head WISP: the five simulated gestures (nod, shake, tilt,
 flick, circle), 8 takes each, 6 rest/activity recordings and 2 labelled 3-minute streams,
 then `hmi train`'s own fit and export with seed 0. Deterministic: the same command gives
-the same model. The shipped models/default.onnx was made by the recipe of 2026-12-14 (commit
-9af955b) and its simulated figures in docs/recognition.md are that file's; the recipe has
-changed since (issue 13), so this command now writes a different model.
+the same model (the shipped one was remade on 2026-12-15 with today's recipe; its simulated
+figures are in docs/recognition.md).
 :func:`train_simulated_user` is today's recipe for any simulated user (benchmarks/bench_streams.py
 trains several).
 """
