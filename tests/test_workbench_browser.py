@@ -124,6 +124,19 @@ def test_1b_redo_one_take(page, ui):
 def test_2_train_with_progress_then_see_the_evaluation(page, ui):
     go(page, "gestures")
     page.fill("#train-epochs", "60")
+    sent = []  # what the page asks of the server for "no" and "decide" (held back, not trained)
+
+    def hold(route):  # refused as the server refuses a request (a 400 with its one-line error)
+        sent.append(route.request.post_data_json)
+        route.fulfill(status=400, content_type="application/json", body='{"error": "held back by the test"}')
+
+    page.route("**/api/gestures/train", hold)
+    for n, choice in enumerate(("no", ""), start=1):
+        page.select_option("#train-repeats", choice)
+        page.click("#train")
+        until(page, lambda n=n: len(sent) == n, 10, f"the page's request for {choice!r}")
+    page.unroute("**/api/gestures/train")
+    assert [body["repeats"] for body in sent] == [False, None]  # --no-repeats, decided from the streams
     page.select_option("#train-repeats", "yes")
     page.click("#train")
     until(page, lambda: page.eval_on_selector("#train-progress", "p => p.value") > 0, 120,
