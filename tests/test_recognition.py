@@ -267,6 +267,8 @@ def test_fixed_windows_pad_and_cut_around_the_movement():
 
 
 def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
+    from dataclasses import replace
+
     from hmi.simulator.gestures import SimulatedUser
     from training.simulated_dataset import write_dataset
     from training.train import TrainSettings, plan_windows
@@ -280,7 +282,9 @@ def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
     assert planned.fixed_s >= 4.5  # a 3.6-s circle needs more than the 3-s minimum
     assert planned.length == round(planned.fixed_s * 64 / 3)
     takes_only = type(data)(data.folder, takes=[t for t in data.takes if t.label != "rest"])
-    assert plan_windows(takes_only, spec, TrainSettings()) == spec  # isolated takes: trimmed
+    # isolated takes: trimmed, the whole window beside for the templates (none asked: as it was)
+    assert plan_windows(takes_only, spec, TrainSettings()) == replace(spec, whole=True)
+    assert plan_windows(takes_only, spec, TrainSettings(template_weight=0.0)) == spec
 
 
 def test_a_take_performed_over_activity_adds_its_rates():

@@ -39,6 +39,7 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings) -> l
         "thresholds": {lab: RECOMMENDED_THRESHOLD for lab in labels if lab != "rest"},
         "postprocess": {**RECOMMENDED_POSTPROCESS, "rearm_dip": REARM_DIP if summary.get("repeats") else 0.0},
         "durations_s": summary.get("durations_s", {}),
+        "templates": getattr(model, "card", None),
         "training": summary,
         "versions": {"wisp-hmi": __version__, "torch": torch.__version__, "onnx": onnx.__version__,
                      "python": platform.python_version()},
@@ -99,6 +100,9 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
         f"- ensemble of {len(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
+        *([f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
+           f"gesture, matched by time warping at {m['points']} points): {m['weight']:g} of the "
+           "probabilities, for the gestures only"] if (m := contract.get("templates")) else []),
         f"- recommended thresholds: {contract['thresholds']}; post-processing "
         f"{contract['postprocess']}",
         f"- parity torch vs onnxruntime: {parity:.1e}",

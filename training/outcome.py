@@ -1,8 +1,10 @@
 """What `hmi train` says and checks around the fit: progress as lines (not a terminal), what to
-expect from one or two takes, and the model checked on its own takes before it is written."""
+expect from one or two takes, the numbers it is given, and the model checked on its own takes
+before it is written."""
 
 from __future__ import annotations
 
+import argparse
 import os
 
 from hmi.errors import HmiError
@@ -28,6 +30,17 @@ FEW_TAKES = 3
 """Below this many takes of a gesture the model is trained, with what to expect said."""
 
 
+def at_least_one(text: str) -> int:
+    """An argument of ``hmi train``: a whole number of 1 or more (ensemble members, epochs)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("give a whole number, e.g. 2") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("give 1 or more")
+    return value
+
+
 def few_takes_advice(data) -> list[str]:
     """What to expect from a gesture with one or two takes (the model is still trained: a
     person who tires quickly may manage no more today)."""
@@ -42,8 +55,8 @@ def few_takes_advice(data) -> list[str]:
     names = ", ".join(f"{g} ({n})" for g, n in few.items())
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "
-            "than with three to five (on the shared digits set's later takes: 0.61 with one take, "
-            "0.72 with two, 0.74 with five; benchmarks/README.md); record more takes when the "
+            "than with three to five (on the shared digits set's later takes, isolated: 0.75 with one "
+            "take, 0.77 with two, 0.78 with five; benchmarks/README.md); record more takes when the "
             "person can, and train again"]
 
 

@@ -30,7 +30,8 @@ from hmi.recognition.features import FeatureSpec, default_spec, resample, select
 from training.augment import AugmentSettings, augment
 from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members
 from training.model import Ensemble
-from training.outcome import export_checked, few_takes_advice, progress_lines
+from training.outcome import at_least_one, export_checked, few_takes_advice, progress_lines
+from training.templates import with_templates
 
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
@@ -63,6 +64,12 @@ class TrainSettings:
     """Re-arm for one gesture done again and again, closer together than a window is long (the
     post-processing's ``rearm_dip``): None decides from the data (on when a stream has a gesture
     following itself within the window), True/False as said (``hmi train --repeats``)."""
+    template_weight: float = 0.5
+    """Takes alone (trimmed windows): the templates' share of the probabilities (training/templates.py)."""
+    template_tau: float = 0.2
+    """Their softmax temperature, over each gesture's nearest distance relative to the nearest."""
+    templates_per_gesture: int = 3
+    """The first this-many takes of each gesture are its templates (3 of 5 were as good as 5)."""
     batch_size: int = 128
     """Examples per optimiser step."""
     seed: int = 0
@@ -73,9 +80,12 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     """The window for this dataset. Data for continuous recognition (rest recordings or
     streams): fixed live-sized windows, long enough for the user's slowest gesture (its
     median duration + 0.8 s, rounded up to 0.5 s, at least ``settings.window_s``), so that a
-    take and a stream window look alike. Takes alone: trimmed and stretched (spec unchanged)."""
+    take and a stream window look alike. Takes alone: trimmed and stretched, and, with
+    ``settings.template_weight``, the whole window beside for the nearest-template matching."""
     continuous = data.streams or any(t.label == REST for t in data.takes)
-    if not continuous or spec.fixed_s > 0:
+    if not continuous:
+        return replace(spec, whole=spec.fixed_s == 0 and settings.template_weight > 0)
+    if spec.fixed_s > 0:
         return spec
     durations = label_durations(data, spec, takes=bool(spec.integrate))
     typical = max(durations.values(), default=0.0)
@@ -268,8 +278,9 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     labels = sorted({y for y in ys if y != REST}) + [REST]
     x = np.stack(xs)
     y = np.array([labels.index(v) for v in ys])
-    mean, std = x.mean(axis=(0, 2)), x.std(axis=(0, 2)) + 1e-6
-    names = spec.feature_names
+    n_cnn = len(spec.feature_names) - (len(spec.channels) if spec.whole else 0)  # the rest: templates'
+    mean, std = x[:, :n_cnn].mean(axis=(0, 2)), x[:, :n_cnn].std(axis=(0, 2)) + 1e-6
+    names = spec.feature_names[:n_cnn]
     rate_channels = [names.index(c) for c in spec.integrate]
     aug = AugmentSettings()
     # at least MIN_EPOCH_EXAMPLES augmented examples an epoch: with one or two takes a gesture
@@ -286,10 +297,12 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
             if fx:
                 xe = np.concatenate([xe, np.stack(fx)])
                 ye = np.concatenate([ye, [labels.index(v) for v in fy]])
-        return augment(xe, names, std, member_rng, aug, rate_channels), ye
+        return augment(xe[:, :n_cnn], names, std, member_rng, aug, rate_channels), ye
 
-    members, history = fit_cnn_members(x, y, labels, mean, std, draw, settings, progress)
+    members, history = fit_cnn_members(x[:, :n_cnn], y, labels, mean, std, draw, settings, progress)
     model = Ensemble(members).eval()
+    if spec.whole:
+        model = with_templates(model, x, y, len(data.takes), n_cnn, labels, settings)
     with torch.no_grad():
         train_acc = float((model(torch.from_numpy(x)).argmax(1).numpy() == y).mean())
     rates = [1.0 / float(np.median(np.diff(r.t_s))) for r in
@@ -319,16 +332,6 @@ def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings
     return model, labels, spec, x, summary
 
 
-def _at_least_one(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError("give a whole number, e.g. 2") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError("give 1 or more")
-    return value
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="hmi train", description="Train a gesture model "
                                      "from a dataset folder (docs/recognition.md) and export "
@@ -338,9 +341,9 @@ def main(argv=None) -> int:
     parser.add_argument("--channels", nargs="+", default=None,
                         help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--members", type=_at_least_one, default=None,
+    parser.add_argument("--members", type=at_least_one, default=None,
                         help=f"ensemble size (default {MEMBERS}; {SINGLE_TAKE_MEMBERS} when a gesture has one take)")
-    parser.add_argument("--epochs", type=_at_least_one, default=TrainSettings.max_epochs,
+    parser.add_argument("--epochs", type=at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
     parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,
                         help="the person does one gesture again and again, quicker than a window "
@@ -348,7 +351,6 @@ def main(argv=None) -> int:
     parser.add_argument("--force", action="store_true", help="replace MODEL.onnx (and its card) if they exist")
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
 
     try:
         # the outputs are checked before half a minute of training, not after

@@ -16,6 +16,10 @@ import numpy as np
 
 from hmi.errors import HmiError
 
+TEMPLATE_POINTS = 32
+"""Points a whole window is matched at by the templates: as good as 48 or 64 on the digits'
+validation parts (1 and 2 takes), and half the warping steps of 64."""
+
 
 class RecognitionError(HmiError):
     """A gesture dataset, model or stream cannot be used; the message says what to do."""
@@ -37,6 +41,9 @@ class FeatureSpec:
     """When > 0, no trimming or stretching: every window is this many seconds (a shorter
     take is padded with its resting ends, centred on its movement; a longer one is cut
     around it), so a stream window and a take have one time scale."""
+    whole: bool = False
+    """When set, the channels again, untrimmed and unstretched: the whole window resampled to
+    ``length`` points, for the nearest-template matching of isolated takes (training/templates.py)."""
 
     def __post_init__(self) -> None:
         for name in (*self.integrate, *self.centre):
@@ -45,7 +52,8 @@ class FeatureSpec:
 
     @property
     def feature_names(self) -> tuple[str, ...]:
-        return (*self.channels, *(f"integral({c})" for c in self.integrate))
+        return (*self.channels, *(f"integral({c})" for c in self.integrate),
+                *(f"whole({c})" for c in (self.channels if self.whole else ())))
 
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -101,9 +109,16 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     parts = [seg] + ([np.cumsum(seg[:, [names.index(c) for c in spec.integrate]], axis=0)
                       / spec.rate_hz] if spec.integrate else [])
     full = np.hstack(parts)
-    idx = np.linspace(0, len(full) - 1, spec.length)
-    base = np.arange(len(full))
-    return np.stack([np.interp(idx, base, full[:, i]) for i in range(full.shape[1])]).astype(np.float32)
+    out = _points(full, spec.length)
+    if spec.whole:  # the window as recorded, untrimmed, for the template matching
+        out = np.vstack([out, _points(x, spec.length)])
+    return out.astype(np.float32)
+
+
+def _points(x: np.ndarray, n: int) -> np.ndarray:
+    """(samples, c) -> (c, n): each channel resampled linearly to ``n`` points."""
+    at, base = np.linspace(0, len(x) - 1, n), np.arange(len(x))
+    return np.stack([np.interp(at, base, x[:, i]) for i in range(x.shape[1])])
 
 
 def _fixed_length(x: np.ndarray, energy: np.ndarray, n: int) -> np.ndarray:

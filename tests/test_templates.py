@@ -1,0 +1,127 @@
+"""Nearest-template matching inside the network (training/templates.py): the warping distance
+against known answers and a plain table, the blend's arithmetic, and isolated takes trained
+with templates end to end (the exported model, the runtime's features)."""
+
+
+import numpy as np
+import pytest
+import torch
+
+from hmi.recognition.dataset import GestureDataset, Recording, Take
+from hmi.recognition.features import TEMPLATE_POINTS, default_spec, window_features
+from training.templates import TemplateBlend, dtw, resampling_matrix, warping_tables
+
+
+def _dtw(a, b):
+    """(C, P) and (C, Q): the textbook table, a cell at a time."""
+    p, q = a.shape[1], b.shape[1]
+    table = np.full((p + 1, q + 1), np.inf)
+    table[0, 0] = 0.0
+    for i in range(1, p + 1):
+        for j in range(1, q + 1):
+            cost = float(((a[:, i - 1] - b[:, j - 1]) ** 2).sum())
+            table[i, j] = cost + min(table[i - 1, j - 1], table[i - 1, j], table[i, j - 1])
+    return table[p, q]
+
+
+def _torch_dtw(x, templates):
+    tables = {k: torch.from_numpy(v) for k, v in warping_tables(x.shape[-1]).items()}
+    return dtw(torch.tensor(x, dtype=torch.float32), torch.tensor(templates, dtype=torch.float32), tables).numpy()
+
+
+def test_warping_distance_known_answers_and_a_plain_table():
+    # a pause in one of two equal paths costs nothing; a constant offset costs each diagonal step
+    ramp, paused = np.array([[0, 1, 2, 3.0]]), np.array([[0, 1, 1, 3.0]])
+    assert _dtw(np.array([[0, 1, 1, 2.0]]), np.array([[0, 1, 2, 2.0]])) == 0.0
+    d = _torch_dtw(np.array([[[0, 1, 1, 2.0]], [[0, 0, 0, 0.0]]]), np.array([[[0, 1, 2, 2.0]], [[1, 1, 1, 1.0]]]))
+    assert d[0, 0] == pytest.approx(0.0) and d[1, 1] == pytest.approx(4.0)  # the diagonal: 4 x 1
+    assert _torch_dtw(ramp[None], paused[None])[0, 0] == pytest.approx(_dtw(ramp, paused)) == pytest.approx(1.0)
+    rng = np.random.default_rng(5)
+    x, t = rng.normal(size=(3, 2, 9)), rng.normal(size=(4, 2, 9))
+    got = _torch_dtw(x, t)
+    want = np.array([[_dtw(a, b) for b in t] for a in x])
+    assert np.allclose(got, want, rtol=1e-4)
+
+
+def test_resampling_matrix_keeps_the_ends_and_a_straight_line():
+    m = resampling_matrix(64, TEMPLATE_POINTS)
+    line = np.linspace(3.0, 7.0, 64)
+    assert np.allclose(line @ m, np.linspace(3.0, 7.0, TEMPLATE_POINTS), atol=1e-5)
+
+
+class _Fixed(torch.nn.Module):
+    """An 'ensemble' that always says the same probabilities (the blend's arithmetic alone)."""
+
+    def __init__(self, p):
+        super().__init__()
+        self.register_buffer("p", torch.tensor([p], dtype=torch.float32))
+        self.members = []
+
+    def forward(self, x):
+        return self.p.expand(len(x), -1)
+
+
+def test_the_blend_gives_a_templates_gesture_its_share_and_rest_only_the_cnns():
+    rng = np.random.default_rng(2)
+    whole = rng.normal(size=(2, 3, 64)).astype(np.float32)  # one template for gesture 0, one for 1
+    cnn = [0.1, 0.5, 0.4]  # gestures 0 and 1, then rest
+    blend = TemplateBlend(_Fixed(cnn), 1, whole, [0, 1], 3, weight=0.5, tau=0.2).eval()
+    x = torch.from_numpy(np.concatenate([np.zeros((2, 1, 64), np.float32), whole], axis=1))
+    with torch.no_grad():
+        out = blend(x).numpy()
+    assert np.allclose(out.sum(1), 1.0) and np.allclose(out[:, 2], 0.5 * 0.4)  # no template speaks for rest
+    # each window is its own template: the templates' share goes to that gesture
+    assert out[0, 0] == pytest.approx(0.5 * 0.1 + 0.5, abs=1e-4)
+    assert out[1, 1] == pytest.approx(0.5 * 0.5 + 0.5, abs=1e-4)
+    # a template's amplitude or offset does not matter (z-normalised), its shape does
+    scaled = torch.from_numpy(np.concatenate([np.zeros((1, 1, 64), np.float32), 3 * whole[:1] + 2], axis=1))
+    with torch.no_grad():
+        assert blend(scaled).numpy()[0, 0] == pytest.approx(out[0, 0], abs=1e-4)
+
+
+def _takes(rng, label, shape, n):
+    """Isolated takes: a 2-s movement on the gyro (gaussian bumps of the given signs), 50 Hz."""
+    t = np.arange(0, 2.0, 0.02)
+    out = []
+    for k in range(n):
+        x = np.zeros((len(t), 6))
+        for i, (centre, sign) in enumerate(shape):
+            x[:, 3 + i % 3] += sign * 60 * np.exp(-0.5 * ((t - centre * rng.uniform(0.9, 1.1)) / 0.12) ** 2)
+        x[:, 2] = 9.81
+        x += rng.normal(0, 0.5, x.shape)
+        out.append(Take(label, Recording(f"{label}/{k}.csv", t, x, CHANNELS)))
+    return out
+
+
+CHANNELS = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
+
+
+def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
+    from hmi.recognition.evaluation import evaluate_takes
+    from hmi.recognition.onnx_model import GestureModel
+    from training.export import export_model
+    from training.train import TrainSettings, train_model
+
+    rng = np.random.default_rng(0)
+    shapes = {"up": [(0.6, 1), (1.2, -1)], "down": [(0.6, -1), (1.2, 1)], "twice": [(0.5, 1), (1.0, 1), (1.5, 1)]}
+    train = [tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 4)]
+    settings = TrainSettings(members=1, max_epochs=15, seed=1, threads=1)
+    model, labels, spec, x, summary = train_model(GestureDataset("d", takes=train), default_spec(list(CHANNELS)),
+                                                  settings)
+    assert spec.whole and spec.fixed_s == 0  # isolated takes: trimmed windows, the whole beside
+    assert spec.feature_names[-6:] == tuple(f"whole({c})" for c in spec.channels)
+    assert isinstance(model, TemplateBlend) and model.templates.shape == (9, 6, TEMPLATE_POINTS)  # 3 a gesture
+    out = tmp_path / "m.onnx"
+    export_model(model, labels, spec, x, summary, str(out), settings)
+    gm = GestureModel(str(out))
+    assert gm.spec.whole and gm.contract["templates"]["count"] == 9 and gm.contract["templates"]["per_gesture"] == 3
+    assert "blended with 9 of the takes as templates" in (tmp_path / "m.md").read_text()
+    # the runtime's features of a take are what training saw; the exported model scores new takes
+    take = train[5].recording
+    assert np.allclose(window_features(take.x[:, [CHANNELS.index(c) for c in spec.channels]], gm.spec), x[5])
+    test = [tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 5)]
+    assert evaluate_takes(gm, GestureDataset("t", takes=test))["accuracy"] >= 0.9
+    # no templates asked for: the CNN alone, and no whole-window channels
+    _, _, plain, _, _ = train_model(GestureDataset("d", takes=train), default_spec(list(CHANNELS)),
+                                    TrainSettings(members=1, max_epochs=2, seed=1, threads=1, template_weight=0.0))
+    assert not plain.whole and len(plain.feature_names) == len(spec.feature_names) - 6

@@ -1,0 +1,144 @@
+"""Nearest-template matching by dynamic time warping, inside the exported network, blended with
+the CNN ensemble for isolated takes (trimmed windows).
+
+With one or two takes a gesture, the CNN has seen too little to know which differences between
+performances matter; a take's nearest recorded take under time warping (1-NN DTW, the strongest
+simple peer there) errs on other takes than the CNN does. The blend: ``1 - weight`` of the CNN's
+probabilities plus ``weight`` of the templates' (a softmax over the gestures of each one's nearest
+distance relative to the nearest of all; none for rest). The templates speak for gestures only, so
+with weight 0.5 and the recommended threshold of 0.7 they can never make a detection alone: a
+gesture needs 0.4 from the CNN as well. Chosen on the digits' validation parts, and so on the
+earable's (benchmarks/README.md); letting the CNN's rest probability shrink the templates' share
+instead made them silent on just the takes where the CNN was unsure (earable session 5, 3 takes:
+0.980, the CNN's own figure, against 0.996)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from hmi.recognition.dataset import REST
+from hmi.recognition.features import TEMPLATE_POINTS
+
+FAR = 1e30
+"""Stands for 'no path' in the warping table and 'no template' for a class (finite, so no
+inf - inf in the graph)."""
+
+
+def z_normalised(x: torch.Tensor) -> torch.Tensor:
+    """Each channel of each window to mean 0, sd 1 over time (a constant channel to 0)."""
+    x = x - x.mean(-1, keepdim=True)
+    return x / (x.pow(2).mean(-1, keepdim=True).sqrt() + 1e-9)
+
+
+def resampling_matrix(n_in: int, n_out: int) -> np.ndarray:
+    """(n_in, n_out): ``x @ M`` resamples ``x``'s last axis linearly from n_in to n_out points."""
+    at = np.linspace(0, n_in - 1, n_out)
+    lo = np.minimum(np.floor(at).astype(int), n_in - 2)
+    frac = at - lo
+    m = np.zeros((n_in, n_out), dtype=np.float32)
+    m[lo, np.arange(n_out)] = 1 - frac
+    m[lo + 1, np.arange(n_out)] += frac
+    return m
+
+
+def dtw(x: torch.Tensor, templates: torch.Tensor, tables: dict[str, torch.Tensor]) -> torch.Tensor:
+    """(n, C, P) windows and (T, C, P) templates -> (n, T) DTW distances (squared Euclidean cost
+    summed along the best path, no band: as aeon's ``dtw_distance``).
+
+    The table is filled an anti-diagonal at a time (each needs the two before), from both corners
+    at once — forward from (0, 0) and backward from (P-1, P-1), as the forward pass of the table
+    turned round, stacked in one tensor — up to the middle anti-diagonal, where the best path
+    either has a cell (forward + backward - that cell's cost) or steps diagonally across it. So
+    the exported graph has P - 1 steps of a few element-wise operations; moving position i - 1 to
+    i along a diagonal is a product with a constant shift matrix (no shape arithmetic in the
+    graph). ``tables``: :func:`warping_tables`."""
+    n, p, t = x.shape[0], x.shape[-1], templates.shape[0]
+    # |x_i - t_j|^2 as |x_i|^2 + |t_j|^2 - 2 x_i.t_j: one matrix product, not a (n, T, C, P, P) tensor
+    cross = torch.matmul(x.transpose(1, 2)[:, None], templates[None])  # (n, T, P, P)
+    cost = (x.pow(2).sum(1)[:, None, :, None] + templates.pow(2).sum(1)[None, :, None, :] - 2 * cross).clamp(min=0)
+    flat = cost.reshape(n, t, p * p)
+    diagonals = flat[:, :, tables["both"]] + tables["outside"]  # (n, T, 2, P, P): [:, :, 1] turned round
+    last, before, shifted_before = diagonals[:, :, :, 0], None, None
+    for d in range(1, p):
+        shifted = torch.matmul(last, tables["shift"]) + tables["first"]  # (i - 1, j) from the last diagonal
+        best = torch.minimum(last, shifted)  # (i, j - 1) or (i - 1, j)
+        if shifted_before is not None:
+            best = torch.minimum(best, shifted_before)  # (i - 1, j - 1)
+        before, shifted_before, last = last, shifted, diagonals[:, :, :, d] + best
+    forward, backward = last[:, :, 0], torch.matmul(last[:, :, 1], tables["reverse"])
+    through = (forward + backward - diagonals[:, :, 0, p - 1]).amin(-1)  # a cell on the middle diagonal
+    across = (torch.matmul(before[:, :, 0], tables["shift"]) + tables["first"]
+              + torch.matmul(before[:, :, 1], tables["reverse"])).amin(-1)  # (i-1, j-1) -> (i, j) over it
+    return torch.minimum(through, across)
+
+
+def warping_tables(p: int) -> dict[str, np.ndarray]:
+    """For :func:`dtw` at P points: ``both``, the indices in a flattened (P, P) table of the
+    first P anti-diagonals' cells (row i at position i), then of the table turned round (cell
+    (P-1-i, P-1-j) for (i, j)); ``outside``, FAR where (i, d - i) is outside the table; ``shift``
+    moves position i - 1 to i and ``first`` puts FAR at position 0 (nothing before it);
+    ``reverse`` turns a diagonal of the turned table into the same diagonal of the table."""
+    d, i = np.meshgrid(np.arange(p), np.arange(p), indexing="ij")
+    j = d - i
+    index = i * p + np.clip(j, 0, p - 1)
+    first = np.zeros(p, dtype=np.float32)
+    first[0] = FAR
+    return {"both": np.stack([index, p * p - 1 - index]).astype(np.int64),
+            "outside": np.where(j >= 0, 0.0, FAR).astype(np.float32),
+            "shift": np.eye(p, k=1, dtype=np.float32), "first": first,
+            "reverse": np.eye(p, dtype=np.float32)[::-1].copy()}
+
+
+class TemplateBlend(nn.Module):
+    """The CNN ensemble on the window's features, nearest templates on its whole-window channels.
+
+    ``x[:, :n_cnn]`` are the CNN's channels; ``x[:, n_cnn:]`` the window untrimmed, resampled to
+    the spec's length (features.py); here z-normalised and resampled to TEMPLATE_POINTS."""
+
+    def __init__(self, ensemble: nn.Module, n_cnn: int, whole: np.ndarray, template_labels: list[int],
+                 n_labels: int, weight: float, tau: float):
+        super().__init__()
+        self.ensemble, self.n_cnn, self.weight, self.tau = ensemble, n_cnn, weight, tau
+        self.members = ensemble.members
+        self.register_buffer("to_points", torch.from_numpy(resampling_matrix(whole.shape[-1], TEMPLATE_POINTS)))
+        self.register_buffer("templates", self._points(torch.from_numpy(whole)))
+        mask = np.full((len(template_labels), n_labels), FAR, dtype=np.float32)
+        mask[np.arange(len(template_labels)), template_labels] = 0.0
+        self.register_buffer("class_mask", torch.from_numpy(mask))
+        tables = warping_tables(TEMPLATE_POINTS)
+        self.warping = list(tables)
+        for name, table in tables.items():
+            self.register_buffer(f"warping_{name}", torch.from_numpy(table))
+        self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau}
+
+    def _points(self, whole: torch.Tensor) -> torch.Tensor:
+        return z_normalised(whole @ self.to_points)
+
+    def template_probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """(n, K): a softmax over the gestures of -(nearest / nearest of all - 1) / tau."""
+        dist = dtw(self._points(x[:, self.n_cnn:]), self.templates,
+                   {name: getattr(self, f"warping_{name}") for name in self.warping})
+        nearest = (dist[:, :, None] + self.class_mask[None]).amin(1)  # (n, K)
+        relative = (nearest + 1e-6) / (nearest.amin(1, keepdim=True) + 1e-6)
+        return F.softmax(-(relative - 1.0) / self.tau, dim=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (1.0 - self.weight) * self.ensemble(x[:, :self.n_cnn]) + self.weight * self.template_probabilities(x)
+
+
+def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int, n_cnn: int,
+                   labels: list[str], settings) -> TemplateBlend:
+    """The ensemble blended with the first ``settings.templates_per_gesture`` takes of each
+    gesture as templates (``x``'s first ``n_takes`` rows are the dataset's takes, in order)."""
+    rest, picked, count = labels.index(REST), [], {}
+    for i in range(n_takes):
+        if y[i] != rest and count.get(y[i], 0) < settings.templates_per_gesture:
+            count[y[i]] = count.get(y[i], 0) + 1
+            picked.append(i)
+    blend = TemplateBlend(model, n_cnn, x[picked, n_cnn:], [int(y[i]) for i in picked], len(labels),
+                          settings.template_weight, settings.template_tau).eval()
+    blend.card["per_gesture"] = settings.templates_per_gesture
+    return blend
