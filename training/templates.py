@@ -7,7 +7,7 @@ simple peer there) errs on other takes than the CNN does. The blend: ``1 - weigh
 probabilities plus ``weight`` of the templates' (a softmax over the gestures of each one's nearest
 distance relative to the nearest of all; none for rest). The templates speak for gestures only, so
 with weight 0.5 and the recommended threshold of 0.7 they can never make a detection alone: a
-gesture needs 0.4 from the CNN as well. Chosen on the digits' validation parts, and so on the
+gesture needs 0.4 from the CNN as well. Chosen on the digits' validation parts, checked on the
 earable's (benchmarks/README.md); letting the CNN's rest probability shrink the templates' share
 instead made them silent on just the takes where the CNN was unsure (earable session 5, 3 takes:
 0.980, the CNN's own figure, against 0.996)."""
@@ -102,7 +102,6 @@ class TemplateBlend(nn.Module):
                  n_labels: int, weight: float, tau: float):
         super().__init__()
         self.ensemble, self.n_cnn, self.weight, self.tau = ensemble, n_cnn, weight, tau
-        self.members = ensemble.members
         self.register_buffer("to_points", torch.from_numpy(resampling_matrix(whole.shape[-1], TEMPLATE_POINTS)))
         self.register_buffer("templates", self._points(torch.from_numpy(whole)))
         mask = np.full((len(template_labels), n_labels), FAR, dtype=np.float32)
@@ -113,6 +112,11 @@ class TemplateBlend(nn.Module):
         for name, table in tables.items():
             self.register_buffer(f"warping_{name}", torch.from_numpy(table))
         self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau}
+
+    @property
+    def members(self):
+        """The ensemble's CNNs (their normalisation goes into the contract)."""
+        return self.ensemble.members
 
     def _points(self, whole: torch.Tensor) -> torch.Tensor:
         return z_normalised(whole @ self.to_points)
