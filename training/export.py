@@ -27,7 +27,8 @@ REARM_DIP = 0.05
 validation parts (0.05 of 0.05-0.2)."""
 
 
-def export_model(model, labels, spec, x_train, summary, out: str, settings) -> list[str]:
+def export_model(model, labels, spec, x_train, summary, out: str, settings, title: str | None = None) -> list[str]:
+    """``title``: the file name the card gives the model (``out`` may be a file put in place later)."""
     import onnx
     import onnxruntime as ort
 
@@ -75,7 +76,7 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings) -> l
         if os.path.exists(tmp):
             os.unlink(tmp)
     card = os.path.splitext(out)[0] + ".md"
-    atomic_write(card, [model_card(out, contract, diff)])
+    atomic_write(card, [model_card(title or out, contract, diff)])
     size_kb = os.path.getsize(out) / 1024
     return [f"{len(labels) - 1} gestures ({', '.join(labels[:-1])}) + rest; train accuracy "
             f"{summary['train_accuracy']:.3f}; {summary['seconds']} s",

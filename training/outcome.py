@@ -71,7 +71,7 @@ def export_checked(model, labels, spec, x, summary, out: str, settings, data) ->
     tmp = os.path.join(folder, f".{os.path.basename(out)}.{os.getpid()}.partial.onnx")
     card, tmp_card = os.path.splitext(out)[0] + ".md", os.path.splitext(tmp)[0] + ".md"
     try:
-        lines = export_model(model, labels, spec, x, summary, tmp, settings)
+        lines = export_model(model, labels, spec, x, summary, tmp, settings, title=out)
         own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST])
         found = evaluate_takes(GestureModel(tmp), own).get("accuracy", 0.0) if own.takes else 0.0
         if found < 0.5:
