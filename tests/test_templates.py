@@ -105,7 +105,7 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     rng = np.random.default_rng(0)
     shapes = {"up": [(0.6, 1), (1.2, -1)], "down": [(0.6, -1), (1.2, 1)], "twice": [(0.5, 1), (1.0, 1), (1.5, 1)]}
     train = [tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 4)]
-    settings = TrainSettings(members=1, max_epochs=15, seed=1, threads=1)
+    settings = TrainSettings(members=1, max_epochs=1, seed=1, threads=1)  # a CNN that has barely begun
     model, labels, spec, x, summary = train_model(GestureDataset("d", takes=train), default_spec(list(CHANNELS)),
                                                   settings)
     assert spec.whole and spec.fixed_s == 0  # isolated takes: trimmed windows, the whole beside
@@ -119,9 +119,13 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     # the runtime's features of a take are what training saw; the exported model scores new takes
     take = train[5].recording
     assert np.allclose(window_features(take.x[:, [CHANNELS.index(c) for c in spec.channels]], gm.spec), x[5])
-    test = [tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 5)]
-    assert evaluate_takes(gm, GestureDataset("t", takes=test))["accuracy"] >= 0.9
     # no templates asked for: the CNN alone, and no whole-window channels
-    _, _, plain, _, _ = train_model(GestureDataset("d", takes=train), default_spec(list(CHANNELS)),
-                                    TrainSettings(members=1, max_epochs=2, seed=1, threads=1, template_weight=0.0))
+    alone = TrainSettings(members=1, max_epochs=1, seed=1, threads=1, template_weight=0.0)
+    cnn, cnn_labels, plain, cnn_x, cnn_summary = train_model(GestureDataset("d", takes=train),
+                                                             default_spec(list(CHANNELS)), alone)
     assert not plain.whole and len(plain.feature_names) == len(spec.feature_names) - 6
+    export_model(cnn, cnn_labels, plain, cnn_x, cnn_summary, str(tmp_path / "cnn.onnx"), alone)
+    # new takes: the exported templates carry what the barely trained CNN alone does not
+    test = GestureDataset("t", takes=[tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 5)])
+    blended = evaluate_takes(gm, test)["accuracy"]
+    assert blended >= 0.9 and blended > evaluate_takes(GestureModel(str(tmp_path / "cnn.onnx")), test)["accuracy"]

@@ -279,7 +279,8 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     x = np.stack(xs)
     y = np.array([labels.index(v) for v in ys])
     n_cnn = len(spec.feature_names) - (len(spec.channels) if spec.whole else 0)  # the rest: templates'
-    mean, std = x[:, :n_cnn].mean(axis=(0, 2)), x[:, :n_cnn].std(axis=(0, 2)) + 1e-6
+    xc = x[:, :n_cnn]  # the CNN's channels: only these are repeated and augmented
+    mean, std = xc.mean(axis=(0, 2)), xc.std(axis=(0, 2)) + 1e-6
     names = spec.feature_names[:n_cnn]
     rate_channels = [names.index(c) for c in spec.integrate]
     aug = AugmentSettings()
@@ -289,17 +290,17 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
 
     def draw(member_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """One epoch's examples: the examples repeated and augmented, takes mixed anew."""
-        xe, ye = np.repeat(x, copies, 0), np.repeat(y, copies)
+        xe, ye = np.repeat(xc, copies, 0), np.repeat(y, copies)
         if mixing:
             fx, fy = mixed_examples(raw, backgrounds, spec, member_rng,
                                     settings.mix_per_take, window_s, settings.mix_prefix_share,
                                     settings.mix_speed)
             if fx:
-                xe = np.concatenate([xe, np.stack(fx)])
+                xe = np.concatenate([xe, np.stack(fx)[:, :n_cnn]])
                 ye = np.concatenate([ye, [labels.index(v) for v in fy]])
-        return augment(xe[:, :n_cnn], names, std, member_rng, aug, rate_channels), ye
+        return augment(xe, names, std, member_rng, aug, rate_channels), ye
 
-    members, history = fit_cnn_members(x[:, :n_cnn], y, labels, mean, std, draw, settings, progress)
+    members, history = fit_cnn_members(xc, y, labels, mean, std, draw, settings, progress)
     model = Ensemble(members).eval()
     if spec.whole:
         model = with_templates(model, x, y, len(data.takes), n_cnn, labels, settings)
