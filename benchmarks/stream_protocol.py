@@ -22,6 +22,7 @@ detection when two windows in a row say the same gesture.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -128,22 +129,26 @@ def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, 
     """Train on the training parts; the detections on each stream's test part at the model's
     own thresholds and at each of THRESHOLDS: {threshold or None: [detections per split]}.
     ``post`` overrides the model's recommended post-processing (to compare on validation). The
-    model runs once over each test part; each threshold replays its windows' probabilities."""
+    model runs once over each test part (one thread, as live: its time a window, features and
+    model, is returned last); each threshold replays its windows' probabilities."""
     channels = list(splits[0].stream.recording.channels)
     gm, _, train_s, size_kb = trained(GestureDataset("unit", takes=training_takes(splits)), channels, seed, settings)
     gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
-    windows = []
+    windows, run_s = [], 0.0
     for sp in splits:
         rec = sp.stream.recording
         sel = rec.t_s >= sp.t_split
+        t0 = time.perf_counter()
         _, recognizer = recognize_recording(gm, rec.t_s[sel], rec.x[sel], channels, sp.stream.name)
+        run_s += time.perf_counter() - t0
         windows.append((recognizer.window_times, recognizer.probabilities))
+    ms_per_window = 1000 * run_s / max(sum(len(t) for t, _ in windows), 1)
     own = dict(gm.thresholds)
     out = {}
     for thr in (None, *THRESHOLDS):
         gm.thresholds = own if thr is None else {lab: thr for lab in own}
         out[thr] = [_replay(PostProcessor.for_model(gm), times, probs) for times, probs in windows]
-    return out, train_s, size_kb
+    return out, train_s, size_kb, ms_per_window
 
 
 def _replay(post: PostProcessor, times, probs) -> list[Detection]:
@@ -155,7 +160,8 @@ PEERS = ("MiniRocket", "MultiRocket-Hydra")
 
 
 def peer(splits: list[Split], name: str):
-    """A sliding-window peer's detections on each split's test part; None without aeon."""
+    """A sliding-window peer's detections on each split's test part and its time a window (ms,
+    predicted in one batch: aeon's own threads); None without aeon."""
     try:
         from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
     except ImportError:
@@ -178,9 +184,11 @@ def peer(splits: list[Split], name: str):
     n_min = min(x.shape[-1] for x in xs + [t[0] for t in tests])
     make = MiniRocketClassifier if name == "MiniRocket" else MultiRocketHydraClassifier
     clf = make(random_state=0).fit(np.stack([x[:, :n_min] for x in xs]), np.array(ys))
-    found = []
+    found, run_s = [], 0.0
     for windows, ends in tests:
+        t0 = time.perf_counter()
         pred = clf.predict(windows[:, :, :n_min])
+        run_s += time.perf_counter() - t0
         out, last, fired = [], None, None
         for when, p in zip(ends, pred):
             if p != REST and p == last and p != fired:
@@ -190,7 +198,7 @@ def peer(splits: list[Split], name: str):
                 fired = None
             last = p
         found.append(out)
-    return found
+    return found, 1000 * run_s / max(sum(len(e) for _, e in tests), 1)
 
 
 def _cover(a: float, b: float, train) -> str:

@@ -38,7 +38,8 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
     """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
     pooled: dict[float, list[float]] = {}
     print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
-          f"{'report F1 (mean±sd)':>19s} {'FT (null min)':>14s} {'train s':>7s} {'KB':>5s}   peers on the report part")
+          f"{'report F1 (mean±sd)':>19s} {'FT (null min)':>14s} {'train s':>7s} {'KB':>5s} {'ms/win':>6s}"
+          "   peers on the report part")
     for k in takes:
         for name, streams in units.items():
             splits = sp.split_unit(streams, k)
@@ -52,15 +53,16 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
             f1 = np.array([r[0] for r in rep])
             line = (f"{name:>10s} {k:2d} {' '.join(f'{v:.3f}' for v in val.values()):>34s} "
                     f"{f1.mean():11.3f} ± {f1.std():.3f} {np.mean([r[1] for r in rep]):5.1f} ({rep[0][2]:5.1f}) "
-                    f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f}  ")
+                    f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {np.mean([r[3] for r in runs]):6.2f}  ")
             if with_peers:
                 for peer in sp.PEERS:
-                    found = sp.peer(splits, peer)
-                    if found is None:
+                    result = sp.peer(splits, peer)
+                    if result is None:
                         line += " (no aeon: ./run peers)"
                         break
+                    found, peer_ms = result
                     pf1, pft, _ = sp.score(splits, found, "report")
-                    line += f" {peer} {pf1:.3f} FT {pft};"
+                    line += f" {peer} {pf1:.3f} FT {pft} ({peer_ms:.2f} ms);"
             print(line, flush=True)
             print(f"{'':>13s} false triggers on the validation part ({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "
                   + ", ".join(f"{t:g}: {v:.1f}" for t, v in val_ft.items()), flush=True)

@@ -90,6 +90,8 @@ def test_training_writes_a_model_with_its_contract_and_card(model_path):
     assert "parity torch vs onnxruntime" in card and "Limits" in card
     assert card.startswith(f"# Gesture model {model_path.name}\n")  # its own name, not the file it was written as
     assert "recorded at 40 Hz" in card  # the data's real rate beside the model's
+    from training.export import _members
+    assert f"ensemble of {_members(model.contract['training']['members'])};" in card
     probs = model.predict(np.zeros((2, len(model.spec.feature_names), model.spec.length), np.float32))
     np.testing.assert_allclose(probs.sum(1), 1.0, atol=1e-5)
 

@@ -18,11 +18,16 @@ import torch
 from hmi.errors import HmiError
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import default_spec, resample, select_channels, window_features
-from training.train import TrainSettings, fit, plan_windows
+from training.train import TrainSettings, fit, plan_members, plan_windows
 
 
-def cross_validate(data: GestureDataset, settings: TrainSettings) -> dict:
+def cross_validate(data: GestureDataset, settings: TrainSettings, most_cnns: int | None = None) -> dict:
+    """Leave one take of each gesture out, fold by fold, with the members ``hmi train`` would
+    choose for these data (:func:`plan_members`), at most ``most_cnns`` CNNs of them (for speed)."""
     spec = plan_windows(data, default_spec(data.channels), settings)
+    settings = plan_members(data, spec, settings)
+    if most_cnns is not None:
+        settings = replace(settings, members=min(settings.members, most_cnns))
     by_label: dict[str, list] = {}
     for take in data.takes:
         by_label.setdefault(take.label, []).append(take)
@@ -46,7 +51,8 @@ def cross_validate(data: GestureDataset, settings: TrainSettings) -> dict:
         results.append({"fold": j, "accuracy": float(np.mean(correct)),
                         "wrong": [t.recording.path for t, ok in zip(held, correct) if not ok]})
     return {"folds": folds, "accuracy": float(np.mean([r["accuracy"] for r in results])),
-            "per_fold": results, "members": settings.members, "max_epochs": settings.max_epochs}
+            "per_fold": results, "members": settings.members, "rocket_members": settings.rocket_members,
+            "max_epochs": settings.max_epochs}
 
 
 def main(argv=None) -> int:
@@ -57,8 +63,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         data = load_dataset(args.data)
-        result = cross_validate(data, replace(TrainSettings(seed=args.seed), members=1,
-                                              max_epochs=args.epochs))
+        result = cross_validate(data, replace(TrainSettings(seed=args.seed), max_epochs=args.epochs), most_cnns=1)
     except HmiError as exc:
         print(f"hmi evaluate: {exc}", file=sys.stderr)
         return 2

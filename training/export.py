@@ -99,7 +99,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         + f"; stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
-        f"- ensemble of {len(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
+        f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
         *([f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
            f"gesture, matched by time warping at {m['points']} points): {m['weight']:g} of the "
@@ -111,3 +111,13 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         "Limits: trained for one person; gestures far from the recorded takes (much bigger, "
         "in another posture, another sensor site) are not covered. Evaluate on your own "
         "streams with `hmi evaluate` before relying on it.", ""])
+
+
+def _members(history: list[dict]) -> str:
+    cnn = sum(m.get("kind", "cnn") == "cnn" for m in history)
+    rocket = len(history) - cnn
+    parts = [f"{cnn} CNN{'s' if cnn != 1 else ''}"] if cnn else []
+    if rocket:
+        parts.append(f"{rocket} random-convolution member{'s' if rocket != 1 else ''} "
+                     "(MiniRocket's kernels, a trained head)")
+    return ", ".join(parts)

@@ -36,11 +36,16 @@ def ensemble_size(data, settings):
     return replace(settings, members=SINGLE_TAKE_MEMBERS if single else MEMBERS)
 
 
+def work_units(settings) -> int:
+    """What progress counts to: an epoch of each CNN member, and each random-convolution member."""
+    return settings.members * settings.max_epochs + settings.rocket_members
+
+
 def fit_cnn_members(x, y, labels, mean, std, draw, settings, progress=None):
     """Every layer trained: AdamW on minibatches, cosine schedule, early stopping on the
     smoothed loss, the best state kept."""
     members, history = [], []
-    total = settings.members * settings.max_epochs
+    total = work_units(settings)
     for m in range(settings.members):
         torch.manual_seed(settings.seed * 1000 + m)
         member_rng = np.random.default_rng([settings.seed, m])

@@ -12,7 +12,7 @@ from hmi.recognition.dataset import REST, GestureDataset
 
 
 def progress_lines(settings):
-    """A progress callback printing a line at every tenth of the epochs (member, epoch, loss)."""
+    """A progress callback printing a line at every tenth of the work (member, epoch, loss)."""
     shown = [-1]
 
     def report(done: int, total: int, loss: float) -> None:
@@ -20,8 +20,13 @@ def progress_lines(settings):
         if tenth > shown[0]:
             shown[0] = tenth
             member, epoch = divmod(done - 1, settings.max_epochs)
-            print(f"training: {10 * tenth:3d} % (member {member + 1} of {settings.members}, "
-                  f"epoch {epoch + 1}), loss {loss:.3f}", flush=True)
+            if member < settings.members:
+                print(f"training: {10 * tenth:3d} % (member {member + 1} of {settings.members}, "
+                      f"epoch {epoch + 1}), loss {loss:.3f}", flush=True)
+            else:
+                k = done - settings.members * settings.max_epochs
+                print(f"training: {10 * tenth:3d} % (random-convolution member {k} of "
+                      f"{settings.rocket_members}), loss {loss:.3f}", flush=True)
 
     return report
 

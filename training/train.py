@@ -18,7 +18,7 @@ import argparse
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 
 import numpy as np
 import torch
@@ -28,52 +28,15 @@ from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
 from training.augment import AugmentSettings, augment
-from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members
+from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, work_units
 from training.model import Ensemble
 from training.outcome import at_least_one, export_checked, few_takes_advice, progress_lines
+from training.rocket import fit_rocket_members
+from training.settings import TrainSettings
 from training.templates import with_templates
 
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
-
-
-@dataclass(frozen=True)
-class TrainSettings:
-    members: int | None = None
-    """Ensemble size; None: :func:`ensemble_size` (2, or 4 when a gesture has a single take)."""
-    max_epochs: int = 120
-    patience: int = 30
-    lr: float = 3e-3
-    weight_decay: float = 1e-2
-    width: int = 40
-    label_smoothing: float = 0.1
-    window_s: float = 3.0
-    hop_s: float = 0.1
-    null_per_gesture: float = 1.0
-    """Synthetic null examples (partial gestures, stillness) per gesture take."""
-    mix_per_take: float = 5.0
-    """Examples per gesture take and epoch, drawn anew every epoch: the take performed
-    over the user's own recorded rest and activity (needs rest takes or streams)."""
-    mix_speed: float = 2.0
-    """Those takes performed up to this much slower or quicker (a log-uniform duration factor):
-    a person's first takes for the therapist are seldom the pace of the rest of the day."""
-    mix_prefix_share: float = 0.2
-    """Of those, the share cut mid-swing at the window's end: null examples (a shake's
-    first swing is not a flick while the second is under way)."""
-    repeats: bool | None = None
-    """Re-arm for one gesture done again and again, closer together than a window is long (the
-    post-processing's ``rearm_dip``): None decides from the data (on when a stream has a gesture
-    following itself within the window), True/False as said (``hmi train --repeats``)."""
-    template_weight: float = 0.5
-    """Takes alone (trimmed windows): the templates' share of the probabilities (training/templates.py)."""
-    template_tau: float = 0.2
-    """Their softmax temperature, over each gesture's nearest distance relative to the nearest."""
-    templates_per_gesture: int = 3
-    """The first this-many takes of each gesture are its templates (3 of 5 were as good as 5)."""
-    batch_size: int = 128
-    """Examples per optimiser step."""
-    seed: int = 0
-    threads: int = 2
 
 
 def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> FeatureSpec:
@@ -263,8 +226,32 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
     return out
 
 
+def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> TrainSettings:
+    """``settings`` with the ensemble decided. Fixed windows (continuous data) of channels of
+    unknown kind (no rate channels, so nothing integrated: raw counts, say) for a person whose
+    gestures do not follow themselves within a window: one random-convolution member alone
+    (training/rocket.py) — on ActRecTut's validation parts at 0.7 it was level with two CNNs at 3
+    takes (0.984 / 0.947 against 0.990 / 0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5
+    (0.993 / 0.972 against 0.990 / 0.946), trained in 4 s instead of 70-120 s. Everything else
+    keeps CNNs (:func:`ensemble_size`): repeats, where the member was behind (the earable
+    streams, 2 takes: 0.767 against 0.843); rate channels, where it was far behind on a simulated
+    user's new session (simulated: 16 of 42 gestures found against 41); takes alone (with their
+    templates; the member not tried there). Either count given makes the other 0 unless given too."""
+    if settings.members is not None or settings.rocket_members is not None:
+        return replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
+    if spec.fixed_s > 0 and not spec.integrate and not _repeats(data, spec, settings):
+        return replace(settings, members=0, rocket_members=1)
+    return replace(ensemble_size(data, settings), rocket_members=0)
+
+
+def _repeats(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> bool:
+    return settings.repeats if settings.repeats is not None else repeats_in(data, spec.fixed_s or settings.window_s)
+
+
 def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
-    settings = ensemble_size(data, settings)
+    settings = plan_members(data, spec, settings)
+    if settings.members + settings.rocket_members < 1:
+        raise HmiError("an ensemble needs at least one member: give members or rocket_members of 1 or more")
     torch.set_num_threads(settings.threads)
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
@@ -301,6 +288,8 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
         return augment(xe, names, std, member_rng, aug, rate_channels), ye
 
     members, history = fit_cnn_members(xc, y, labels, mean, std, draw, settings, progress)
+    rockets, rocket_history = fit_rocket_members(xc, y, labels, mean, std, draw, settings, progress)
+    members, history = members + rockets, history + rocket_history
     model = Ensemble(members).eval()
     if spec.whole:
         model = with_templates(model, x, y, len(data.takes), n_cnn, labels, settings)
@@ -314,7 +303,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
                "durations_s": {k: round(v, 2) for k, v in label_durations(data, spec).items()},
-               "repeats": settings.repeats if settings.repeats is not None else repeats_in(data, window_s),
+               "repeats": _repeats(data, spec, settings),
                "settings": asdict(settings), "augmentation": asdict(aug)}
     return model, labels, x, summary
 
@@ -343,7 +332,8 @@ def main(argv=None) -> int:
                         help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--members", type=at_least_one, default=None,
-                        help=f"ensemble size (default {MEMBERS}; {SINGLE_TAKE_MEMBERS} when a gesture has one take)")
+                        help=f"CNN members (default {MEMBERS}, {SINGLE_TAKE_MEMBERS} when a gesture has one take; "
+                        "for continuous data without repeats a random-convolution member instead)")
     parser.add_argument("--epochs", type=at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
     parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,
@@ -368,13 +358,14 @@ def main(argv=None) -> int:
             spec = default_spec(args.channels)
         else:
             spec = default_spec(available)
-        settings = ensemble_size(data, TrainSettings(seed=args.seed, members=args.members,
-                                                     max_epochs=args.epochs, repeats=args.repeats))
+        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats)
+        spec = plan_windows(data, spec, settings)
+        settings = plan_members(data, spec, settings)
         if sys.stdout.isatty():
             with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
                           transient=True) as bar:
-                task = bar.add_task("train", total=settings.members * settings.max_epochs, loss=0.0)
+                task = bar.add_task("train", total=work_units(settings), loss=0.0)
                 model, labels, spec, x, summary = train_model(
                     data, spec, settings,
                     progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))

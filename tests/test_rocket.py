@@ -1,0 +1,145 @@
+"""The random-convolution member (training/rocket.py): MiniRocket's kernels, the soft PPV
+pooling against a plain computation, a head that learns, the same optimum whatever the head's
+start, and parity between torch and onnxruntime."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from training.model import Ensemble
+from training.rocket import KERNELS, RocketMember, fit_rocket_members
+
+SETTINGS = SimpleNamespace(members=0, max_epochs=1, rocket_members=1, rocket_draws=2, rocket_steps=100,
+                           rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, rocket_diff=False,
+                           label_smoothing=0.1, seed=3)
+
+
+def test_kernels_are_minirockets_84_that_sum_to_zero():
+    assert KERNELS.shape == (84, 9)
+    assert len({tuple(k) for k in KERNELS}) == 84
+    assert np.all(KERNELS.sum(1) == 0) and np.all((KERNELS == 2).sum(1) == 3)
+
+
+def test_ppv_is_the_share_of_time_each_output_is_over_each_bias():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(5, 3, 40)).astype(np.float32)
+    net = RocketMember(3, 2, np.zeros(3), np.ones(3), 40, rng, biases_per_kernel=2, step=1e-4)
+    net.fit_biases(x, rng)
+    with torch.no_grad():
+        outs = [o.numpy() for o in net._outputs(torch.from_numpy(x))]
+        got = net.ppv(torch.from_numpy(x)).numpy()
+    hard = np.concatenate([(o[:, :, None, :] > net.bias[i].numpy()[None]).mean(-1).reshape(len(x), -1)
+                           for i, o in enumerate(outs)], axis=1)
+    assert got.shape == (5, len(net.dilations) * 84 * 2)
+    assert np.all((got >= 0) & (got <= 1))
+    assert np.abs(got - hard).max() < 0.03  # a steep step: the hard share, but for a value at a bias
+    # a kernel sums to zero: an offset on every channel changes only the padded ends
+    with torch.no_grad():
+        shifted = net._outputs(torch.from_numpy(x + 5.0))[0].numpy()
+    inner = slice(4 * net.dilations[0], 40 - 4 * net.dilations[0])
+    assert np.allclose(shifted[..., inner], outs[0][..., inner], atol=1e-4)
+
+
+def _shapes(rng, n):
+    """Two movements and rest: a burst of a sine, a ramp up and down, and noise."""
+    t = np.linspace(0, 1, 48)
+    xs, ys = [], []
+    for i in range(n):
+        label = i % 3
+        x = rng.normal(0, 0.2, (2, 48))
+        at = rng.uniform(0.3, 0.7)
+        if label == 0:
+            x[0] += np.sin(2 * np.pi * 6 * t) * np.exp(-((t - at) / 0.1) ** 2)
+        elif label == 1:
+            x[1] += np.clip(1 - np.abs(t - at) / 0.15, 0, None) * 2
+        xs.append(x)
+        ys.append(label)
+    return np.stack(xs).astype(np.float32), np.array(ys)
+
+
+def _fit(seed_offset=0, torch_seed=None):
+    rng = np.random.default_rng(1)
+    x, y = _shapes(rng, 60)
+
+    def draw(member_rng):
+        return x + member_rng.normal(0, 0.05, x.shape).astype(np.float32), y
+
+    if torch_seed is not None:  # another start for the head
+        original = torch.manual_seed
+        torch.manual_seed = lambda s: original(torch_seed)
+    try:
+        settings = SimpleNamespace(**{**vars(SETTINGS), "members": seed_offset})  # members before it
+        members, history = fit_rocket_members(x, y, ["a", "b", "rest"], x.mean((0, 2)), x.std((0, 2)),
+                                              draw, settings)
+    finally:
+        if torch_seed is not None:
+            torch.manual_seed = original
+    return members[0], history[0]
+
+
+def test_a_member_learns_new_examples_and_its_head_has_one_optimum():
+    net, history = _fit()
+    assert history["kind"] == "rocket" and history["features"] == len(net.dilations) * 84 * 4
+    x, y = _shapes(np.random.default_rng(7), 90)
+    with torch.no_grad():
+        accuracy = (net(torch.from_numpy(x)).argmax(1).numpy() == y).mean()
+    assert accuracy >= 0.95
+    other, _ = _fit(torch_seed=12345)  # the same kernels, another start for the head
+    assert torch.allclose(net.head.weight, other.head.weight, atol=2e-3)
+    third, _ = _fit(seed_offset=1)  # another member: other channels and biases
+    assert not torch.equal(net.bias, third.bias)
+
+
+def test_an_ensemble_with_a_member_exports_with_parity(tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    net, _ = _fit()
+    model = Ensemble([net]).eval()
+    x, _ = _shapes(np.random.default_rng(9), 30)
+    path = str(tmp_path / "m.onnx")
+    torch.onnx.export(model, torch.from_numpy(x[:1]), path, input_names=["features"],
+                      output_names=["probabilities"], dynamic_axes={"features": {0: "n"}},
+                      opset_version=17, dynamo=False)
+    got = ort.InferenceSession(path, providers=["CPUExecutionProvider"]).run(None, {"features": x})[0]
+    with torch.no_grad():
+        want = model(torch.from_numpy(x)).numpy()
+    assert np.abs(got - want).max() < 1e-4
+    assert np.allclose(got.sum(1), 1.0, atol=1e-5)
+
+
+def test_the_plan_gives_continuous_raw_data_without_repeats_the_member_and_keeps_cnns_elsewhere():
+    from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
+    from hmi.recognition.features import FeatureSpec
+    from training.train import TrainSettings, plan_members
+
+    rec = Recording("r", np.arange(10) / 50.0, np.zeros((10, 1)), ("gyro_x_dps",))
+    takes = [Take(g, rec) for g in ("nod", "nod", "shake", "shake")]
+    fixed, trimmed = FeatureSpec(("gyro_x_dps",), fixed_s=3.0), FeatureSpec(("gyro_x_dps",))
+    plan = lambda data, spec, **kw: (lambda s: (s.members, s.rocket_members))(  # noqa: E731
+        plan_members(data, spec, TrainSettings(**kw)))
+    with_rest = GestureDataset("d", takes=takes + [Take("rest", rec)])
+    assert plan(with_rest, fixed) == (0, 1)
+    rates = FeatureSpec(("gyro_x_dps",), fixed_s=3.0, integrate=("gyro_x_dps",))
+    assert plan(with_rest, rates) == (2, 0)  # rate channels keep the CNNs
+    assert plan(GestureDataset("d", takes=takes), trimmed) == (2, 0)  # takes alone
+    again = Stream("s", rec, [(0.0, 1.0, "nod"), (1.5, 2.5, "nod")])  # a nod again within a window
+    assert plan(GestureDataset("d", takes=takes, streams=[again]), fixed) == (2, 0)
+    assert plan(with_rest, fixed, repeats=True) == (2, 0)  # hmi train --repeats
+    assert plan(with_rest, fixed, members=3) == (3, 0)  # hmi train --members 3
+    assert plan(with_rest, fixed, rocket_members=2) == (0, 2)
+    assert plan(with_rest, fixed, members=1, rocket_members=1) == (1, 1)
+
+
+def test_progress_and_the_card_name_the_members(capsys):
+    from training.export import _members
+    from training.outcome import progress_lines
+
+    report = progress_lines(SimpleNamespace(members=1, rocket_members=1, max_epochs=10))
+    for done in range(1, 12):
+        report(done, 11, 0.25)
+    out = capsys.readouterr().out
+    assert "(member 1 of 1, epoch 1)" in out and "(random-convolution member 1 of 1), loss 0.250" in out
+    assert _members([{"kind": "cnn"}, {"kind": "cnn"}, {"kind": "rocket"}]) == (
+        "2 CNNs, 1 random-convolution member (MiniRocket's kernels, a trained head)")
+    assert _members([{"member": 0}]) == "1 CNN"  # models trained before the member had kinds

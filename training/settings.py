@@ -1,0 +1,59 @@
+"""The trainer's settings (`hmi train` fixes most of them; the benchmarks' ``--set NAME=VALUE``
+compares them on validation parts)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    members: int | None = None
+    """CNN members; None (with ``rocket_members`` None): :func:`plan_members` decides."""
+    max_epochs: int = 120
+    patience: int = 30
+    lr: float = 3e-3
+    weight_decay: float = 1e-2
+    width: int = 40
+    label_smoothing: float = 0.1
+    window_s: float = 3.0
+    hop_s: float = 0.1
+    null_per_gesture: float = 1.0
+    """Synthetic null examples (partial gestures, stillness) per gesture take."""
+    mix_per_take: float = 5.0
+    """Examples per gesture take and epoch, drawn anew every epoch: the take performed
+    over the user's own recorded rest and activity (needs rest takes or streams)."""
+    mix_speed: float = 2.0
+    """Those takes performed up to this much slower or quicker (a log-uniform duration factor):
+    a person's first takes for the therapist are seldom the pace of the rest of the day."""
+    mix_prefix_share: float = 0.2
+    """Of those, the share cut mid-swing at the window's end: null examples (a shake's
+    first swing is not a flick while the second is under way)."""
+    repeats: bool | None = None
+    """Re-arm for one gesture done again and again, closer together than a window is long (the
+    post-processing's ``rearm_dip``): None decides from the data (on when a stream has a gesture
+    following itself within the window), True/False as said (``hmi train --repeats``)."""
+    template_weight: float = 0.5
+    """Takes alone (trimmed windows): the templates' share of the probabilities (training/templates.py)."""
+    template_tau: float = 0.2
+    """Their softmax temperature, over each gesture's nearest distance relative to the nearest."""
+    templates_per_gesture: int = 3
+    """The first this-many takes of each gesture are its templates (3 of 5 were as good as 5)."""
+    batch_size: int = 128
+    """Examples per optimiser step."""
+    rocket_members: int | None = None
+    """Random-convolution members (training/rocket.py); None (with ``members`` None): :func:`plan_members`."""
+    rocket_draws: int = 3
+    """Epochs' draws of examples their heads are trained on."""
+    rocket_steps: int = 300
+    """L-BFGS iterations at most for a head."""
+    rocket_decay: float = 0.01
+    """The head's L2 penalty (0.001 / 0.01 / 0.1 on ActRecTut's validation parts: 0.01)."""
+    rocket_biases: int = 4
+    """Biases per kernel (4 as good as 8 there, half the features)."""
+    rocket_step: float = 0.02
+    """The PPV step's width, relative to a kernel's spread of outputs."""
+    rocket_diff: bool = False
+    """First differences as more channels (MultiRocket's second series: worse there)."""
+    seed: int = 0
+    threads: int = 2
