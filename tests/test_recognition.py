@@ -467,6 +467,25 @@ def test_a_gesture_with_a_single_take_gets_a_larger_ensemble():
     assert ensemble_size(streamed, TrainSettings()).members == 2  # the stream shows a second nod
 
 
+def test_a_dataset_of_streams_alone_trains_and_is_checked_on_its_labelled_gestures(tmp_path, dataset):
+    """``streams/<name>.csv`` with ``.labels.csv`` and nothing else is a dataset (issue 13's layout):
+    the model is checked on the streams' own gestures (a raw-count copy: the random-convolution member)."""
+    folder = tmp_path / "streams-only" / "streams"
+    folder.mkdir(parents=True)
+    lines = (dataset / "streams" / "stream00.csv").read_text().splitlines()
+    header = ["t_s"] + [f"adc{k}" for k in range(len(lines[0].split(",")) - 1)]  # channels of unknown kind
+    (folder / "s.csv").write_text("\n".join([",".join(header)] + lines[1:]) + "\n")
+    (folder / "s.labels.csv").write_text((dataset / "streams" / "stream00.labels.csv").read_text())
+    out = tmp_path / "s.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(folder.parent), "--out", str(out),
+                           "--seed", "1"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    n = len((folder / "s.labels.csv").read_text().strip().splitlines()) - 1
+    assert f"of its own gestures ({n}: the takes and the streams' labelled ones)" in proc.stdout
+    assert "random-convolution member 1 of 1" in proc.stdout
+    assert "1 random-convolution member" in out.with_suffix(".md").read_text()
+
+
 def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not_written(tmp_path, dataset):
     import shutil
 
@@ -481,7 +500,7 @@ def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "few takes: nod (2), shake (2)" in proc.stdout and "record more takes" in proc.stdout
-    assert out.exists() and "of its own gesture takes" in proc.stdout
+    assert out.exists() and "of its own gestures (4: the takes" in proc.stdout
     # three gestures whose takes are one and the same movement: no model can tell them apart
     same = tmp_path / "same"
     take = sorted((dataset / "nod").glob("*.csv"))[0]

@@ -8,7 +8,7 @@ import argparse
 import os
 
 from hmi.errors import HmiError
-from hmi.recognition.dataset import REST, GestureDataset
+from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
 
 
 def progress_lines(settings):
@@ -65,9 +65,23 @@ def few_takes_advice(data) -> list[str]:
             "person can, and train again"]
 
 
+def stream_gestures(data: GestureDataset) -> list[Take]:
+    """Each labelled gesture of the dataset's streams as a take: its span and 0.25 s either side."""
+    out = []
+    for stream in data.streams:
+        rec = stream.recording
+        for start, end, label in stream.events:
+            sel = (rec.t_s >= start - 0.25) & (rec.t_s <= end + 0.25)
+            if sel.sum() >= 4:
+                out.append(Take(label, Recording(f"{rec.path} at {start:.1f} s", rec.t_s[sel] - rec.t_s[sel][0],
+                                                 rec.x[sel], rec.channels)))
+    return out
+
+
 def export_checked(model, labels, spec, x, summary, out: str, settings, data) -> list[str]:
     """Export to a file beside ``out``, check that the model finds at least half of its own
-    gesture takes, and only then put it (and its card) in place; otherwise nothing is written."""
+    gestures (its gesture takes, and the streams' labelled gestures: a dataset may be streams
+    alone), and only then put it (and its card) in place; otherwise nothing is written."""
     from hmi.recognition.evaluation import evaluate_takes
     from hmi.recognition.onnx_model import GestureModel
     from training.export import export_model
@@ -77,10 +91,10 @@ def export_checked(model, labels, spec, x, summary, out: str, settings, data) ->
     card, tmp_card = os.path.splitext(out)[0] + ".md", os.path.splitext(tmp)[0] + ".md"
     try:
         lines = export_model(model, labels, spec, x, summary, tmp, settings, title=out)
-        own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST])
+        own = GestureDataset(data.folder, takes=[t for t in data.takes if t.label != REST] + stream_gestures(data))
         found = evaluate_takes(GestureModel(tmp), own).get("accuracy", 0.0) if own.takes else 0.0
         if found < 0.5:
-            raise HmiError(f"the trained model finds only {found:.0%} of its own gesture takes, so it "
+            raise HmiError(f"the trained model finds only {found:.0%} of its own gestures, so it "
                            "was not written: the takes are too alike or too few; record each gesture "
                            "more distinctly (3-5 takes), with rest takes, and train again")
         os.replace(tmp, out)
@@ -90,4 +104,4 @@ def export_checked(model, labels, spec, x, summary, out: str, settings, data) ->
             if os.path.exists(leftover):
                 os.remove(leftover)
     return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
-        f"the model finds {found:.0%} of its own gesture takes"]
+        f"the model finds {found:.0%} of its own gestures ({len(own.takes)}: the takes and the streams' labelled ones)"]
