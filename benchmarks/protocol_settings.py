@@ -27,6 +27,9 @@ def trained(data, channels, seed: int, settings: TrainSettings | None = None):
         return GestureModel(path, threads=1), x, train_s, os.path.getsize(path) / 1024
 
 
+KINDS = {int: "a whole number", float: "a number", str: "a text"}
+
+
 def settings_from(pairs: list[str]) -> TrainSettings:
     """TrainSettings with NAME=VALUE overrides (each value read as its field's type)."""
     fields = {f.name: f for f in dataclasses.fields(TrainSettings)}
@@ -36,14 +39,15 @@ def settings_from(pairs: list[str]) -> TrainSettings:
         if name not in fields:
             raise SystemExit(f"--set {pair}: no training setting {name!r}; they are {', '.join(fields)}")
         default = getattr(TrainSettings, name)
+        annotation = str(fields[name].type)  # e.g. "int | None": the type a value is read as
         if text == "None":
             values[name] = None
-        elif isinstance(default, bool) or name == "repeats":
+        elif annotation.startswith("bool"):
             values[name] = text.lower() in ("1", "true", "yes")
         else:
-            kind = int if name == "members" else type(default if default is not None else 0.0)
+            kind = int if annotation.startswith("int") else float if annotation.startswith("float") else str
             try:
                 values[name] = kind(text)
             except ValueError:
-                raise SystemExit(f"--set {pair}: {name} takes a {kind.__name__}, e.g. {name}={default}") from None
+                raise SystemExit(f"--set {pair}: {name} takes {KINDS[kind]}, e.g. {name}={default}") from None
     return TrainSettings(**values)

@@ -143,3 +143,18 @@ def test_progress_and_the_card_name_the_members(capsys):
     assert _members([{"kind": "cnn"}, {"kind": "cnn"}, {"kind": "rocket"}]) == (
         "2 CNNs, 1 random-convolution member (MiniRocket's kernels, a trained head)")
     assert _members([{"member": 0}]) == "1 CNN"  # models trained before the member had kinds
+
+
+def test_the_benchmarks_set_reads_each_setting_as_its_declared_type():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+    from protocol_settings import settings_from
+
+    s = settings_from(["members=0", "rocket_members=1", "repeats=true", "rocket_decay=0.1", "window_s=4"])
+    assert (s.members, s.rocket_members, s.repeats, s.rocket_decay, s.window_s) == (0, 1, True, 0.1, 4.0)
+    assert type(s.rocket_members) is int and type(s.window_s) is float  # range(rocket_members) works
+    assert settings_from(["rocket_members=None"]).rocket_members is None
+    with pytest.raises(SystemExit, match="takes a whole number"):
+        settings_from(["rocket_members=one"])

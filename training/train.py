@@ -234,8 +234,9 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     takes (0.984 / 0.947 against 0.990 / 0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5
     (0.993 / 0.972 against 0.990 / 0.946), trained in 4 s instead of 70-120 s. Everything else
     keeps CNNs (:func:`ensemble_size`): repeats, where the member was behind (the earable
-    streams, 2 takes: 0.767 against 0.843); rate channels, where it was far behind on a simulated
-    user's new session (simulated: 16 of 42 gestures found against 41); takes alone (with their
+    streams, 2 takes: 0.767 against 0.843); rate channels (integrated, uncentred: ActRecTut
+    with its channels named as rates gave 0.424 / 0.631; a simulated
+    user's new session, simulated: 16 of 42 gestures found against 41); takes alone (with their
     templates; the member not tried there). Either count given makes the other 0 unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
         return replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
