@@ -122,6 +122,7 @@ def test_the_plan_gives_continuous_raw_data_without_repeats_the_member_and_keeps
     assert plan(with_rest, fixed) == (0, 1)
     rates = FeatureSpec(("gyro_x_dps",), fixed_s=3.0, integrate=("gyro_x_dps",))
     assert plan(with_rest, rates) == (2, 0)  # rate channels keep the CNNs
+    assert plan(with_rest, FeatureSpec(("gyro_x_dps",), fixed_s=8.5)) == (2, 0)  # so do long windows
     assert plan(GestureDataset("d", takes=takes), trimmed) == (2, 0)  # takes alone
     again = Stream("s", rec, [(0.0, 1.0, "nod"), (1.5, 2.5, "nod")])  # a nod again within a window
     assert plan(GestureDataset("d", takes=takes, streams=[again]), fixed) == (2, 0)

@@ -227,20 +227,22 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
 
 
 def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> TrainSettings:
-    """``settings`` with the ensemble decided. Fixed windows (continuous data) of channels of
-    unknown kind (no rate channels, so nothing integrated: raw counts, say) for a person whose
-    gestures do not follow themselves within a window: one random-convolution member alone
+    """``settings`` with the ensemble decided. Fixed windows (continuous data) of the shortest
+    length (``settings.window_s``: the gestures are short enough for it) of channels of unknown
+    kind (no rate channels, so nothing integrated: raw counts, say) for a person whose gestures do
+    not follow themselves within a window: one random-convolution member alone
     (training/rocket.py) — on ActRecTut's validation parts at 0.7 it was level with two CNNs at 3
     takes (0.984 / 0.947 against 0.990 / 0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5
     (0.993 / 0.972 against 0.990 / 0.946), trained in 4 s instead of 70-120 s. Everything else
     keeps CNNs (:func:`ensemble_size`): repeats, where the member was behind (the earable
-    streams, 2 takes: 0.767 against 0.843); rate channels (integrated, uncentred: ActRecTut
-    with its channels named as rates gave 0.424 / 0.631; a simulated
-    user's new session, simulated: 16 of 42 gestures found against 41); takes alone (with their
-    templates; the member not tried there). Either count given makes the other 0 unless given too."""
+    streams, 2 takes: 0.767 against 0.843); longer windows (ActRecTut at 8.5-s windows, as its
+    stream labels plan them: 0.558 / 0.547, seeds 0 and 1, 3 takes); rate channels (ActRecTut
+    with its channels named as rates, at 3-s windows: 0.983 / 0.853; a simulated user's new
+    session, simulated: 16 of 42 gestures found against 41); takes alone (with their templates;
+    the member not tried there). Either count given makes the other 0 unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
         return replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
-    if spec.fixed_s > 0 and not spec.integrate and not _repeats(data, spec, settings):
+    if 0 < spec.fixed_s <= settings.window_s and not spec.integrate and not _repeats(data, spec, settings):
         return replace(settings, members=0, rocket_members=1)
     return replace(ensemble_size(data, settings), rocket_members=0)
 
