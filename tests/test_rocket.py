@@ -12,8 +12,8 @@ from training.model import Ensemble
 from training.rocket import KERNELS, RocketMember, fit_rocket_members
 
 SETTINGS = SimpleNamespace(members=0, max_epochs=1, rocket_members=1, rocket_draws=2, rocket_steps=100,
-                           rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, rocket_diff=False,
-                           label_smoothing=0.1, seed=3)
+                           rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, label_smoothing=0.1,
+                           seed=3)
 
 
 def test_kernels_are_minirockets_84_that_sum_to_zero():

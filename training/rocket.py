@@ -36,10 +36,8 @@ class RocketMember(nn.Module):
     """(n, C, L) raw features -> (n, K) logits."""
 
     def __init__(self, n_features: int, n_labels: int, mean, std, length: int, rng: np.random.Generator,
-                 biases_per_kernel: int = 4, step: float = 0.02, differences: bool = False):
+                 biases_per_kernel: int = 4, step: float = 0.02):
         super().__init__()
-        self.differences = differences
-        n_features = 2 * n_features if differences else n_features
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).view(1, -1, 1))
         self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).view(1, -1, 1))
         top = max(1.0, (length - 1) / (TAPS - 1))
@@ -61,7 +59,6 @@ class RocketMember(nn.Module):
             self.taps.append(taps)
         for p in self.parameters():
             p.requires_grad_(False)
-        self.q = biases_per_kernel
         self.step = step
         n_ppv = len(self.dilations) * len(KERNELS) * biases_per_kernel
         self.register_buffer("bias", torch.zeros(len(self.dilations), len(KERNELS), biases_per_kernel, 1))
@@ -72,8 +69,6 @@ class RocketMember(nn.Module):
 
     def _outputs(self, x: torch.Tensor):
         x = (x - self.mean) / self.std
-        if self.differences:  # each channel's first difference beside it (MultiRocket's second series)
-            x = torch.cat([x, F.pad(x[..., 1:] - x[..., :-1], (0, 1), mode="replicate")], dim=1)
         return [taps(mix(x)) for mix, taps in zip(self.mix, self.taps)]  # each (n, 84, L)
 
     def fit_biases(self, x: np.ndarray, rng: np.random.Generator) -> None:
@@ -116,7 +111,7 @@ def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
         torch.manual_seed(settings.seed * 1000 + seed)
         rng = np.random.default_rng([settings.seed, seed])
         net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng,
-                           settings.rocket_biases, settings.rocket_step, settings.rocket_diff)
+                           settings.rocket_biases, settings.rocket_step)
         net.fit_biases(x, rng)
         examples = [draw(rng) for _ in range(settings.rocket_draws)]
         xe = torch.from_numpy(np.concatenate([e[0] for e in examples]))

@@ -53,7 +53,5 @@ class TrainSettings:
     """Biases per kernel (4 as good as 8 there, half the features)."""
     rocket_step: float = 0.02
     """The PPV step's width, relative to a kernel's spread of outputs."""
-    rocket_diff: bool = False
-    """First differences as more channels (MultiRocket's second series: worse there)."""
     seed: int = 0
     threads: int = 2
