@@ -37,7 +37,7 @@ from training.train import TrainSettings
 MARGIN_S = 0.25
 REST_PIECE_S, REST_STEP_S, REST_MIN_S = 4.0, 2.0, 1.0
 WINDOW_S, HOP_S = 3.0, 0.5
-THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
+THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 """Ours on the validation part at each of these (the model's own threshold replaced)."""
 
 
@@ -125,14 +125,42 @@ def training_takes(splits: list[Split]) -> list[Take]:
     return takes
 
 
-def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, post: dict | None = None):
-    """Train on the training parts; the detections on each stream's test part at the model's
-    own thresholds and at each of THRESHOLDS: {threshold or None: [detections per split]}.
+def training_streams(splits: list[Split]) -> list[Stream]:
+    """Each stream's training part as a labelled stream of its own (its start to ``t_split``,
+    with the training performances' labels): the session as a therapist would give it to ``hmi
+    train``, instead of cut into takes. Only for units whose training parts hold no performance
+    beyond the first k (ActRecTut's gestures come in rounds, so its do not)."""
+    out = []
+    for sp in splits:
+        st = sp.stream
+        t0 = float(st.recording.t_s[0])
+        extra = [g for g in st.events if g not in sp.train and g[0] < sp.t_split]
+        if extra:
+            many = f"{len(extra)} performance{'s' if len(extra) != 1 else ''}"
+            raise SystemExit(f"{st.name}: its training part holds {many} beyond the first k (a gesture "
+                             "done again within a second); give it as takes (leave out --train-as streams)")
+        out.append(Stream(st.name, cut(st, t0, sp.t_split, st.name), [(s - t0, e - t0, lab) for s, e, lab in sp.train]))
+    return out
+
+
+def training_data(splits: list[Split], as_streams: bool = False) -> GestureDataset:
+    """What ``hmi train`` is given: takes (the performances cut with MARGIN_S, rest pieces), or
+    (``as_streams``) the training parts as labelled streams."""
+    if as_streams:
+        return GestureDataset("unit", streams=training_streams(splits))
+    return GestureDataset("unit", takes=training_takes(splits))
+
+
+def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, post: dict | None = None,
+         as_streams: bool = False):
+    """Train on the training parts (as takes, or ``as_streams``); the detections on each
+    stream's test part at the model's own thresholds and at each of THRESHOLDS: {threshold or
+    None: [detections per split]}.
     ``post`` overrides the model's recommended post-processing (to compare on validation). The
     model runs once over each test part (one thread, as live: its time a window, features and
     model, is returned last); each threshold replays its windows' probabilities."""
     channels = list(splits[0].stream.recording.channels)
-    gm, _, train_s, size_kb = trained(GestureDataset("unit", takes=training_takes(splits)), channels, seed, settings)
+    gm, _, train_s, size_kb = trained(training_data(splits, as_streams), channels, seed, settings)
     gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
     windows, run_s = [], 0.0
     for sp in splits:

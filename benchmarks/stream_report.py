@@ -14,6 +14,9 @@ def add_protocol_arguments(ap) -> None:
                     help="training settings to try on the validation part, e.g. members=3")
     ap.add_argument("--post", nargs="+", default=[], metavar="NAME=VALUE",
                     help="post-processing to try on the validation part, e.g. rearm_dip=0.1")
+    ap.add_argument("--train-as", choices=("takes", "streams"), default="takes",
+                    help="give hmi train the training performances cut as takes (default), or each "
+                         "stream's training part as a labelled stream")
 
 
 POST_SETTINGS = ("release", "refractory_s", "rearm_dip")
@@ -34,7 +37,7 @@ def post_from(pairs: list[str]) -> dict[str, float]:
 
 
 def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_peers: bool,
-              settings=None, post: dict | None = None) -> dict:
+              settings=None, post: dict | None = None, as_streams: bool = False) -> dict:
     """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
     pooled: dict[float, list[float]] = {}
     print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
@@ -43,7 +46,7 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
     for k in takes:
         for name, streams in units.items():
             splits = sp.split_unit(streams, k)
-            runs = [sp.ours(splits, seed, settings, post) for seed in seeds]
+            runs = [sp.ours(splits, seed, settings, post, as_streams) for seed in seeds]
             scored = {thr: [sp.score(splits, r[0][thr], "validation") for r in runs] for thr in sp.THRESHOLDS}
             val = {thr: np.mean([f1 for f1, _, _ in v]) for thr, v in scored.items()}
             val_ft = {thr: np.mean([ft for _, ft, _ in v]) for thr, v in scored.items()}

@@ -281,9 +281,12 @@ def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
                   streams=0, user=SimulatedUser(amplitude=0.8, speed=0.5, tremor_deg=0.3))
     data = load_dataset(str(slow))
     spec = default_spec(data.channels)
+    roomy = plan_windows(data, spec, TrainSettings(window_max_s=8.0))
+    assert roomy.fixed_s >= 4.5  # a 3.6-s circle needs more than the 3-s minimum
+    assert roomy.length == round(roomy.fixed_s * 64 / 3)
     planned = plan_windows(data, spec, TrainSettings())
-    assert planned.fixed_s >= 4.5  # a 3.6-s circle needs more than the 3-s minimum
-    assert planned.length == round(planned.fixed_s * 64 / 3)
+    assert planned.fixed_s == TrainSettings.window_max_s == 3.5  # but no window is longer than this
+    assert planned.length == round(3.5 * 64 / 3)
     takes_only = type(data)(data.folder, takes=[t for t in data.takes if t.label != "rest"])
     # isolated takes: trimmed, the whole window beside for the templates (none asked: as it was)
     assert plan_windows(takes_only, spec, TrainSettings()) == replace(spec, whole=True)
@@ -293,7 +296,7 @@ def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
 def test_a_take_performed_over_activity_adds_its_rates():
     from dataclasses import replace
 
-    from training.train import mixed_examples
+    from training.examples import mixed_examples
 
     spec = replace(FeatureSpec(("gyro_x_dps", "gyro_z_dps"), rate_hz=50.0, length=150,
                                integrate=("gyro_x_dps", "gyro_z_dps")), fixed_s=3.0)
@@ -311,7 +314,7 @@ def test_a_take_performed_over_activity_adds_its_rates():
 def test_a_take_performed_slower_or_quicker_keeps_its_path():
     from dataclasses import replace
 
-    from training.train import mixed_examples
+    from training.examples import mixed_examples
 
     spec = replace(FeatureSpec(("gyro_x_dps",), rate_hz=50.0, length=150, integrate=("gyro_x_dps",)),
                    fixed_s=3.0)
@@ -346,7 +349,7 @@ def test_the_model_recommends_its_post_processing(model_path):
 def test_a_gesture_cut_mid_swing_at_the_window_end_is_not_yet_the_gesture():
     from dataclasses import replace
 
-    from training.train import _mid_swing_cut, mixed_examples
+    from training.examples import _mid_swing_cut, mixed_examples
 
     spec = replace(FeatureSpec(("gyro_z_dps",), rate_hz=50.0, length=150, integrate=("gyro_z_dps",)),
                    fixed_s=3.0)
@@ -484,6 +487,24 @@ def test_a_dataset_of_streams_alone_trains_and_is_checked_on_its_labelled_gestur
     assert f"of its own gestures ({n}: the takes and the streams' labelled ones)" in proc.stdout
     assert "random-convolution member 1 of 1" in proc.stdout
     assert "1 random-convolution member" in out.with_suffix(".md").read_text()
+    from hmi.recognition.onnx_model import GestureModel
+    from training.export import ROCKET_THRESHOLD
+
+    assert set(GestureModel(str(out)).thresholds.values()) == {ROCKET_THRESHOLD}  # its own scale
+
+
+def test_few_takes_count_a_streams_performances_and_quote_the_shared_set_like_the_data():
+    from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
+    from training.outcome import few_takes_advice
+
+    rec = Recording("r", np.arange(100) / 50.0, np.zeros((100, 1)), ("adc0",))
+    stream = Stream("s", rec, [(0.1, 0.5, "wave"), (0.6, 0.9, "tap"), (1.0, 1.3, "tap"), (1.4, 1.8, "tap")])
+    (line,) = few_takes_advice(GestureDataset("d", streams=[stream]))
+    assert line.startswith("few takes: wave (1).") and "tap" not in line.split(".")[0]
+    assert "ActRecTut" in line and "digits" not in line  # continuous data: the streams' figures
+    (isolated,) = few_takes_advice(GestureDataset("d", takes=[Take("nod", rec), Take("nod", rec)]))
+    assert "few takes: nod (2)" in isolated and "digits" in isolated
+    assert few_takes_advice(GestureDataset("d", takes=[Take("nod", rec)] * 3)) == []
 
 
 def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not_written(tmp_path, dataset):

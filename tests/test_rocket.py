@@ -12,7 +12,7 @@ from training.model import Ensemble
 from training.rocket import KERNELS, RocketMember, fit_rocket_members
 
 SETTINGS = SimpleNamespace(members=0, max_epochs=1, rocket_members=1, rocket_draws=2, rocket_steps=100,
-                           rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, label_smoothing=0.1,
+                           rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, rocket_label_smoothing=0.0,
                            seed=3)
 
 
@@ -59,7 +59,7 @@ def _shapes(rng, n):
     return np.stack(xs).astype(np.float32), np.array(ys)
 
 
-def _fit(seed_offset=0, torch_seed=None):
+def _fit(seed_offset=0, torch_seed=None, **changes):
     rng = np.random.default_rng(1)
     x, y = _shapes(rng, 60)
 
@@ -70,7 +70,7 @@ def _fit(seed_offset=0, torch_seed=None):
         original = torch.manual_seed
         torch.manual_seed = lambda s: original(torch_seed)
     try:
-        settings = SimpleNamespace(**{**vars(SETTINGS), "members": seed_offset})  # members before it
+        settings = SimpleNamespace(**{**vars(SETTINGS), "members": seed_offset, **changes})  # members before it
         members, history = fit_rocket_members(x, y, ["a", "b", "rest"], x.mean((0, 2)), x.std((0, 2)),
                                               draw, settings)
     finally:
@@ -90,6 +90,23 @@ def test_a_member_learns_new_examples_and_its_head_has_one_optimum():
     assert torch.allclose(net.head.weight, other.head.weight, atol=2e-3)
     third, _ = _fit(seed_offset=1)  # another member: other channels and biases
     assert not torch.equal(net.bias, third.bias)
+
+
+def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_asks_for_more():
+    from training.export import RECOMMENDED_THRESHOLD, ROCKET_THRESHOLD, recommended_threshold
+
+    x, y = _shapes(np.random.default_rng(7), 90)
+    sure = {}
+    for smoothing in (0.0, 0.1):
+        net, _ = _fit(rocket_label_smoothing=smoothing)
+        with torch.no_grad():
+            p = torch.softmax(net(torch.from_numpy(x)), 1).numpy()
+        assert (p.argmax(1) == y).mean() >= 0.95
+        sure[smoothing] = float(np.median(p.max(1)))
+    assert sure[0.0] > 0.95 > sure[0.1]  # smoothed, its new examples would seldom pass 0.95
+    assert recommended_threshold({"members": [{"kind": "rocket"}]}) == ROCKET_THRESHOLD > RECOMMENDED_THRESHOLD
+    for members in ([{"kind": "cnn"}], [{"kind": "cnn"}, {"kind": "rocket"}], [{"member": 0}]):
+        assert recommended_threshold({"members": members}) == RECOMMENDED_THRESHOLD  # CNNs keep 0.7
 
 
 def test_an_ensemble_with_a_member_exports_with_parity(tmp_path):

@@ -12,7 +12,7 @@ import pytest
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take
 from hmi.recognition.features import FeatureSpec
 from hmi.recognition.postprocess import Hysteresis, PostProcessor
-from training.train import label_durations
+from training.examples import label_durations
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
 import stream_protocol as sp  # noqa: E402
@@ -136,3 +136,55 @@ def test_channels_of_unknown_kind_lose_each_windows_mean_so_a_drifting_offset_do
     x = rng.normal(0, 1, (150, 2))
     drifted = x + [2000.0, -350.0]  # the same movement on another offset
     assert np.allclose(window_features(x, spec), window_features(drifted, spec), atol=1e-3)
+
+
+def test_a_gesture_longer_than_the_window_is_also_given_as_the_windows_sliding_over_it():
+    from dataclasses import replace
+
+    from training.examples import sliding_crops, take_features
+
+    spec = replace(FeatureSpec(("a", "b"), centre=("a", "b")), fixed_s=3.0, length=64)
+    rate = spec.rate_hz
+    crops = sliding_crops(np.zeros((int(7.5 * rate), 2)), spec, 0.5)
+    assert len(crops) == 10 and all(len(c) == int(3 * rate) for c in crops)  # 3-s windows from 0 to 4.5 s
+    assert sliding_crops(np.zeros((int(3.2 * rate), 2)), spec, 0.5) == []  # the window holds it whole
+    assert sliding_crops(np.zeros((int(7.5 * rate), 2)), replace(spec, fixed_s=0.0), 0.5) == []  # trimmed takes
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 0.01, (500, 2))  # 10 s at 50 Hz: a 6-s "stir" from 2 s, a 1-s "tap" at 8.5 s
+    x[100:400] += np.sin(np.linspace(0, 12 * np.pi, 300))[:, None]
+    x[425:475] += np.sin(np.linspace(0, 2 * np.pi, 50))[:, None]
+    stream = Stream("s", _recording("s", x), [(2.0, 8.0, "stir"), (8.5, 9.5, "tap")])
+    data = GestureDataset("d", streams=[stream])
+    _, plain, _, _ = take_features(data, spec)
+    _, cropped, _, _ = take_features(data, spec, crop_hop_s=0.5)
+    extra = [y for y in cropped if y not in ("rest",)]
+    assert plain.count("stir") == 1 and plain.count("tap") == 1
+    assert extra.count("stir") == 1 + 8 and extra.count("tap") == 1  # 6.5 s of it: windows at 0-3.5 s
+    take = Take("stir", _recording("t", np.vstack([np.zeros((100, 2)), x[100:400], np.zeros((100, 2))])))
+    _, ys, _, _ = take_features(GestureDataset("d", takes=[take]), spec, crop_hop_s=0.5)
+    assert 6 <= ys.count("stir") - 1 <= 9  # its 2 s of stillness either side give none (the whole take: 15)
+
+
+def test_the_stream_protocol_gives_the_training_part_as_a_labelled_stream():
+    t = np.arange(0, 100, 0.05)
+    truth = [(float(s), float(s) + 1.5, lab) for s, lab in zip(range(5, 95, 6), "abc" * 5)]
+    st = Stream("x", Recording("x", t, np.zeros((len(t), 2)), ("a", "b")), truth)
+    splits = sp.split_unit([st], 2)
+    (given,) = sp.training_data(splits, as_streams=True).streams
+    assert given.events == splits[0].train  # the stream starts at 0: the times are the session's
+    assert given.recording.t_s[-1] == pytest.approx(splits[0].t_split, abs=0.05)
+    assert not sp.training_data(splits).streams  # by default: takes
+    shuffled = Stream("y", st.recording, [truth[0], truth[3], truth[1]] + truth[4:])  # an "a" before the 1st "b"
+    with pytest.raises(SystemExit, match="beyond the first k"):
+        sp.training_data(sp.split_unit([shuffled], 1), as_streams=True)
+
+
+def test_the_model_card_names_the_gestures_longer_than_the_window():
+    from training.export import _long_gestures
+
+    (line,) = _long_gestures({"book": 7.2, "smash": 2.2, "cut": 5.6, "chop": 2.3}, 3.0, 1.0)
+    assert "book 7.2 s, cut 5.6 s, chop 2.3 s;" in line and "smash" not in line  # 2.2 + 0.8 fits 3 s
+    assert "sliding over each performance, 1 s apart" in line
+    assert "each performance's middle" in _long_gestures({"book": 7.2}, 3.0, 0.0)[0]
+    assert _long_gestures({"nod": 1.2}, 3.5, 1.0) == [] and _long_gestures({"book": 7.2}, 0.0, 1.0) == []

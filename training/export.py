@@ -15,9 +15,14 @@ from hmi import __version__
 from hmi.errors import HmiError
 from hmi.files import atomic_write
 from hmi.recognition.onnx_model import FORMAT, VERSION
+from training.examples import ROOM_S
 
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
+ROCKET_THRESHOLD = 0.95
+"""For a model of random-convolution members alone (their heads trained without label smoothing,
+``TrainSettings.rocket_label_smoothing``): chosen on ActRecTut's validation parts
+(benchmarks/README.md)."""
 RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6}
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
 threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
@@ -25,6 +30,12 @@ threshold also on the validation parts of the real streams (bench_actrectut.py p
 REARM_DIP = 0.05
 """For a model trained for repeats (``TrainSettings.repeats``): chosen on the earable streams'
 validation parts (0.05 of 0.05-0.2)."""
+
+
+def recommended_threshold(summary: dict) -> float:
+    """ROCKET_THRESHOLD when every member is a random-convolution member, else RECOMMENDED_THRESHOLD."""
+    kinds = {m.get("kind", "cnn") for m in summary.get("members", [])}
+    return ROCKET_THRESHOLD if kinds == {"rocket"} else RECOMMENDED_THRESHOLD
 
 
 def export_model(model, labels, spec, x_train, summary, out: str, settings, title: str | None = None) -> list[str]:
@@ -37,7 +48,7 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
         "normalization": {"mean": model.members[0].mean.flatten().tolist(),
                           "std": model.members[0].std.flatten().tolist(), "applied": "inside"},
         "window_s": spec.fixed_s or settings.window_s, "hop_s": settings.hop_s,
-        "thresholds": {lab: RECOMMENDED_THRESHOLD for lab in labels if lab != "rest"},
+        "thresholds": {lab: recommended_threshold(summary) for lab in labels if lab != "rest"},
         "postprocess": {**RECOMMENDED_POSTPROCESS, "rearm_dip": REARM_DIP if summary.get("repeats") else 0.0},
         "durations_s": summary.get("durations_s", {}),
         "templates": getattr(model, "card", None),
@@ -97,6 +108,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         + (f"fixed windows of {f['fixed_s']:g} s at {f['length']} points"
            if f.get("fixed_s") else f"trimmed to the movement, stretched to {f['length']} points")
         + f"; stream windows of {contract['window_s']:g} s every {contract['hop_s']:g} s",
+        *_long_gestures(t.get("durations_s", {}), f.get("fixed_s", 0.0), t.get("settings", {}).get("crop_hop_s", 0)),
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
         f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
@@ -111,6 +123,17 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         "Limits: trained for one person; gestures far from the recorded takes (much bigger, "
         "in another posture, another sensor site) are not covered. Evaluate on your own "
         "streams with `hmi evaluate` before relying on it.", ""])
+
+
+def _long_gestures(durations_s: dict[str, float], window_s: float, crop_hop_s: float) -> list[str]:
+    """The card's line for the gestures a fixed window does not hold whole (told by a part)."""
+    long = sorted((d, lab) for lab, d in durations_s.items() if window_s > 0 and d + ROOM_S > window_s)
+    if not long:
+        return []
+    how = (f"trained on the windows sliding over each performance, {crop_hop_s:g} s apart" if crop_hop_s
+           else "trained on each performance's middle")
+    return [f"- longer than the window (median durations): {', '.join(f'{lab} {d:.1f} s' for d, lab in long[::-1])}; "
+            f"told by the part a window holds, {how}"]
 
 
 def _members(history: list[dict]) -> str:

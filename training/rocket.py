@@ -140,11 +140,11 @@ def _fit_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, settings) -
 
     def objective():
         opt.zero_grad()
-        loss = (F.cross_entropy(head(feats), y, label_smoothing=settings.label_smoothing)
+        loss = (F.cross_entropy(head(feats), y, label_smoothing=settings.rocket_label_smoothing)
                 + 0.5 * settings.rocket_decay * head.weight.pow(2).sum())
         loss.backward()
         return loss
 
     opt.step(objective)
     with torch.no_grad():
-        return float(F.cross_entropy(head(feats), y, label_smoothing=settings.label_smoothing))
+        return float(F.cross_entropy(head(feats), y, label_smoothing=settings.rocket_label_smoothing))

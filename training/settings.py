@@ -17,6 +17,11 @@ class TrainSettings:
     width: int = 40
     label_smoothing: float = 0.1
     window_s: float = 3.0
+    """The shortest fixed window (s); continuous data plans one per dataset (training.train.plan_windows)."""
+    window_max_s: float = 3.5
+    """The longest: ActRecTut's streams (gestures of 2-8 s) gave 0.97-0.99 at 3-4 s and 0.46-0.62
+    at the 8.5 s planned for their slowest gesture (validation, 3 takes); a simulated user's
+    slowest gesture plans 3.5 s."""
     hop_s: float = 0.1
     null_per_gesture: float = 1.0
     """Synthetic null examples (partial gestures, stillness) per gesture take."""
@@ -29,6 +34,12 @@ class TrainSettings:
     mix_prefix_share: float = 0.2
     """Of those, the share cut mid-swing at the window's end: null examples (a shake's
     first swing is not a flick while the second is under way)."""
+    crop_hop_s: float = 1.0
+    """A gesture longer than a fixed window is also given as the windows sliding over it, this
+    far apart (training.examples.sliding_crops); 0: its centred window only. On ActRecTut's
+    validation parts (persons 1 and 2, at 0.7) 0 / 0.5 / 1.0 s gave 0.766 / 0.830 / 0.827 at 1
+    take (seeds 0, 1), 0.5 and 1.0 0.944 / 0.947 at 2, 0.963 / 0.966 / 0.969 at 3 (seed 0):
+    1.0, level with 0.5 at half the examples."""
     repeats: bool | None = None
     """Re-arm for one gesture done again and again, closer together than a window is long (the
     post-processing's ``rearm_dip``): None decides from the data (on when a stream has a gesture
@@ -51,6 +62,9 @@ class TrainSettings:
     """The head's L2 penalty (0.001 / 0.01 / 0.1 on ActRecTut's validation parts: 0.01)."""
     rocket_biases: int = 4
     """Biases per kernel (4 as good as 8 there, half the features)."""
+    rocket_label_smoothing: float = 0.0
+    """Their heads' label smoothing (the CNNs': ``label_smoothing``). Its own, as the member's
+    probabilities have their own scale: see training.export.ROCKET_THRESHOLD."""
     rocket_step: float = 0.02
     """The PPV step's width, relative to a kernel's spread of outputs."""
     seed: int = 0

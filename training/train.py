@@ -3,11 +3,12 @@
     python -m training.train --data DATASET --out MODEL.onnx [--channels ...] [--seed N]
 
 (`hmi train` forwards here.) Few-shot training: every take becomes a window like a live
-one (fixed live-sized windows when the dataset has rest recordings or streams, else
-trimmed and stretched: :func:`plan_windows`); the null class comes from rest takes,
+one (fixed live-sized windows of 3-3.5 s when the dataset has rest recordings or streams, a
+longer gesture also as the windows sliding over it; else trimmed and stretched:
+:func:`plan_windows`); the null class comes from rest takes,
 unlabelled stream time and partial gestures (a gesture cut short is not the gesture);
 every epoch the takes are also performed anew, at a new pace, over the user's own recorded activity
-(:func:`mixed_examples`); augmentation per epoch, AdamW on minibatches with a cosine
+(:func:`training.examples.mixed_examples`); augmentation per epoch, AdamW on minibatches with a cosine
 schedule, early stopping when the loss stops improving, an ensemble of members with their
 own seeds. Deterministic for a given seed.
 """
@@ -26,8 +27,9 @@ import torch
 from hmi.errors import HmiError
 from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
-from hmi.recognition.features import FeatureSpec, default_spec, resample, select_channels, window_features
+from hmi.recognition.features import FeatureSpec, default_spec
 from training.augment import AugmentSettings, augment
+from training.examples import ROOM_S, label_durations, mixed_examples, null_examples, take_features
 from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, work_units
 from training.model import Ensemble
 from training.outcome import at_least_one, export_checked, few_takes_advice, progress_lines
@@ -43,8 +45,13 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     """The window for this dataset. Data for continuous recognition (rest recordings or
     streams): fixed live-sized windows, long enough for the user's slowest gesture (its
     median duration + 0.8 s, rounded up to 0.5 s, at least ``settings.window_s``), so that a
-    take and a stream window look alike. Takes alone: trimmed and stretched, and, with
-    ``settings.template_weight``, the whole window beside for the nearest-template matching."""
+    take and a stream window look alike, but no longer than ``settings.window_max_s``: a
+    longer gesture is told by the part of it a window holds (its windows sliding over it are
+    examples too: ``settings.crop_hop_s``). Given ActRecTut's streams as streams (gestures of
+    2-8 s), the uncapped 8.5-s windows gave event F1 0.615 on person 1's validation part (44
+    false triggers; 0.457 with the channels named as rates) against 0.97-0.99 at 3-4 s.
+    Takes alone: trimmed and stretched, and, with ``settings.template_weight``, the whole
+    window beside for the nearest-template matching."""
     continuous = data.streams or any(t.label == REST for t in data.takes)
     if not continuous:
         return replace(spec, whole=spec.fixed_s == 0 and settings.template_weight > 0)
@@ -52,33 +59,8 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
         return spec
     durations = label_durations(data, spec, takes=bool(spec.integrate))
     typical = max(durations.values(), default=0.0)
-    window = max(settings.window_s, np.ceil(2 * (typical + 0.8)) / 2)
+    window = max(settings.window_s, min(settings.window_max_s, np.ceil(2 * (typical + ROOM_S)) / 2))
     return replace(spec, fixed_s=float(window), length=int(round(window * POINTS_PER_S)))
-
-
-def label_durations(data: GestureDataset, spec: FeatureSpec, takes: bool = True) -> dict[str, float]:
-    """Each gesture's median duration (s): its stream labels, and (``takes``) the movement in
-    its takes (:func:`_movement`, or where the take's motion energy is over a quarter of its
-    peak when the spec has no rate channels)."""
-    found: dict[str, list[float]] = {}
-    for stream in data.streams:
-        for start, end, label in stream.events:
-            found.setdefault(label, []).append(end - start)
-    for take in data.takes if takes else []:
-        if take.label == REST:
-            continue
-        rec = take.recording
-        _, x = resample(rec.t_s, rec.x[:, select_channels(list(rec.channels), spec, rec.path)], spec.rate_hz)
-        if spec.integrate:
-            found.setdefault(take.label, []).append(_movement_s(x, spec))
-            continue
-        k = max(1, int(round(0.2 * spec.rate_hz)))
-        energy = np.convolve(np.linalg.norm((x - np.median(x, 0)) / (x.std(0) + 1e-9), axis=1),
-                             np.ones(k) / k, mode="same")
-        active = np.flatnonzero(energy > 0.25 * energy.max()) if energy.max() > 0 else []
-        if len(active):
-            found.setdefault(take.label, []).append((active[-1] - active[0]) / spec.rate_hz)
-    return {lab: float(np.median(v)) for lab, v in found.items() if lab != REST}
 
 
 def repeats_in(data: GestureDataset, window_s: float) -> bool:
@@ -92,157 +74,23 @@ def repeats_in(data: GestureDataset, window_s: float) -> bool:
     return False
 
 
-def _movement(x: np.ndarray, spec: FeatureSpec) -> tuple[int, int]:
-    """Where a take's movement is (first and last sample): where its angle (the integral of
-    its rates) is over a fifth of its largest excursion from rest; tremor barely moves the
-    angle. The whole take when the spec has no rate channels."""
-    if not spec.integrate:
-        return 0, len(x) - 1
-    rates = x[:, [spec.channels.index(c) for c in spec.integrate]]
-    angle = np.cumsum(rates - np.median(rates, axis=0), axis=0) / spec.rate_hz
-    edge = max(2, int(0.3 * spec.rate_hz))
-    rest = 0.5 * (angle[:edge].mean(0) + angle[-edge:].mean(0))
-    excursion = np.linalg.norm(angle - rest, axis=1)
-    active = np.flatnonzero(excursion > 0.2 * excursion.max())
-    return (int(active[0]), int(active[-1])) if len(active) else (0, len(x) - 1)
-
-
-def _movement_s(x: np.ndarray, spec: FeatureSpec) -> float:
-    lo, hi = _movement(x, spec)
-    return (hi - lo) / spec.rate_hz
-
-
-def take_features(data: GestureDataset, spec: FeatureSpec):
-    """Features of every take and of stream events; rest from rest takes and stream gaps."""
-    xs, ys, raw, backgrounds = [], [], [], []
-    for take in data.takes:
-        rec = take.recording
-        cols = select_channels(list(rec.channels), spec, rec.path)
-        t, x = resample(rec.t_s, rec.x[:, cols], spec.rate_hz)
-        xs.append(window_features(x, spec))
-        ys.append(take.label)
-        raw.append((take.label, x))
-        if take.label == REST:
-            backgrounds.append(x)
-    for stream in data.streams:
-        rec = stream.recording
-        cols = select_channels(list(rec.channels), spec, rec.path)
-        t, x = resample(rec.t_s, rec.x[:, cols], spec.rate_hz)
-        busy = np.zeros(len(t), dtype=bool)
-        for start, end, label in stream.events:
-            sel = (t >= start - 0.3) & (t <= end + 0.3)
-            busy |= sel
-            if spec.fixed_s > 0:  # the gesture in its own context, as a live window sees it
-                mid = 0.5 * (start + end)
-                sel = (t >= mid - spec.fixed_s / 2) & (t < mid + spec.fixed_s / 2)
-            if sel.sum() >= 8:
-                xs.append(window_features(x[sel], spec))
-                ys.append(label)
-                raw.append((label, x[sel]))
-        step = int(1.5 * spec.rate_hz)
-        win = int((spec.fixed_s or 3.0) * spec.rate_hz)
-        for a in range(0, max(len(t) - win, 0), step):
-            if not busy[a:a + win].any():
-                xs.append(window_features(x[a:a + win], spec))
-                ys.append(REST)
-                backgrounds.append(x[a:a + win])
-    return xs, ys, raw, backgrounds
-
-
-def mixed_examples(raw, backgrounds, spec: FeatureSpec, rng: np.random.Generator,
-                   per_take: float, window_s: float, prefix_share: float = 0.0, speed: float = 1.0):
-    """Gesture takes performed over recorded activity, cut as live windows cut them.
-
-    A take's movement (its samples minus its resting level) is added to a stretch of the
-    user's rest or activity, somewhere inside a live-sized window: for small rotations
-    the rates add, and the specific force changes by the gesture's own change."""
-    out, labels = [], []
-    takes = [(lab, x) for lab, x in raw if lab != REST]
-    backs = [b for b in backgrounds if len(b) >= 8]
-    if not takes or not backs:
-        return out, labels
-    win = int(round(window_s * spec.rate_hz))
-    edge = max(2, int(0.2 * spec.rate_hz))
-    for _ in range(int(per_take * len(takes))):
-        lab, g = takes[rng.integers(len(takes))]
-        g = g - 0.5 * (g[:edge].mean(0) + g[-edge:].mean(0))
-        if speed > 1:
-            g = _stretched(g, float(np.exp(rng.uniform(-np.log(speed), np.log(speed)))), spec)
-        n = max(win, len(g))
-        pieces = []
-        while sum(map(len, pieces)) < n:
-            pieces.append(backs[rng.integers(len(backs))])
-        back = np.vstack(pieces)
-        a = rng.integers(0, len(back) - n + 1)
-        window = back[a:a + n].copy()
-        cut = _mid_swing_cut(g, spec, rng) if rng.random() < prefix_share else None
-        if cut is not None:  # under way at the window's end: not yet the gesture
-            g, at = g[:cut], n - cut
-        else:
-            at = rng.integers(0, n - len(g) + 1)
-        window[at:at + len(g)] += g
-        out.append(window_features(window, spec))
-        labels.append(REST if cut is not None else lab)
-    return out, labels
-
-
-def _stretched(g: np.ndarray, factor: float, spec: FeatureSpec) -> np.ndarray:
-    """A take's movement done over ``factor`` times as long: the same path, so its rates are
-    ``factor`` times smaller (the channels of ``spec.integrate``); other channels keep their
-    values (a specific force's change with the pose does; the amplitude is augmented anyway)."""
-    n = max(2, int(round(len(g) * factor)))
-    at = np.linspace(0, len(g) - 1, n)
-    out = np.stack([np.interp(at, np.arange(len(g)), g[:, k]) for k in range(g.shape[1])], axis=1)
-    rates = [spec.channels.index(c) for c in spec.integrate]
-    out[:, rates] *= (len(g) - 1) / (n - 1)
-    return out
-
-
-def _mid_swing_cut(g: np.ndarray, spec: FeatureSpec, rng: np.random.Generator) -> int | None:
-    """A sample 30-70 % into the movement where it is moving fast (over 40 % of its peak
-    rate), or None: a shake cut there has begun its second swing, a flick is half done."""
-    if not spec.integrate:
-        return None
-    lo, hi = _movement(g, spec)
-    speed = np.linalg.norm(g[:, [spec.channels.index(c) for c in spec.integrate]], axis=1)
-    span = np.arange(lo + int(0.3 * (hi - lo)), lo + int(0.7 * (hi - lo)) + 1)
-    fast = span[speed[span] > 0.4 * speed[lo:hi + 1].max()] if len(span) and hi > lo else []
-    return int(rng.choice(fast)) if len(fast) else None
-
-
-def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture: float):
-    """Partial gestures (the first or last 20-50 %) and near-stillness: the null class."""
-    out = []
-    gestures = [(lab, x) for lab, x in raw if lab != REST]
-    for _ in range(int(per_gesture * len(gestures))):
-        lab, x = gestures[rng.integers(len(gestures))]
-        n = len(x)
-        part = int(n * rng.uniform(0.2, 0.5))
-        piece = x[:part] if rng.random() < 0.5 else x[n - part:]
-        if len(piece) >= 8:
-            out.append(window_features(piece, spec))
-    still = rng.normal(0, 1, (int(3 * spec.rate_hz), len(spec.channels))) * 0.02
-    out.append(window_features(still, spec, trim=False))
-    return out
-
-
 def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> TrainSettings:
-    """``settings`` with the ensemble decided. Fixed windows (continuous data) of the shortest
-    length (``settings.window_s``: the gestures are short enough for it) of channels of unknown
-    kind (no rate channels, so nothing integrated: raw counts, say) for a person whose gestures do
-    not follow themselves within a window: one random-convolution member alone
-    (training/rocket.py) — on ActRecTut's validation parts at 0.7 it was level with two CNNs at 3
-    takes (0.984 / 0.947 against 0.990 / 0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5
-    (0.993 / 0.972 against 0.990 / 0.946), trained in 4 s instead of 70-120 s. Everything else
-    keeps CNNs (:func:`ensemble_size`): repeats, where the member was behind (the earable
-    streams, 2 takes: 0.767 against 0.843); longer windows (ActRecTut at 8.5-s windows, as its
-    stream labels plan them: 0.558 / 0.547, seeds 0 and 1, 3 takes); rate channels (ActRecTut
-    with its channels named as rates, at 3-s windows: 0.983 / 0.853; a simulated user's new
-    session, simulated: 16 of 42 gestures found against 41); takes alone (with their templates;
-    the member not tried there). Either count given makes the other 0 unless given too."""
+    """``settings`` with the ensemble decided. Fixed windows (continuous data, at most
+    ``settings.window_max_s``) of channels of unknown kind (no rate channels, so nothing
+    integrated: raw counts, say) for a person whose gestures do not follow themselves within a
+    window: one random-convolution member alone (training/rocket.py) — on ActRecTut's
+    validation parts at 0.7 it was level with two CNNs at 3 takes (0.984 / 0.947 against 0.990 /
+    0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5 (0.993 / 0.972 against 0.990 / 0.946),
+    trained in 4 s instead of 70-120 s; given the streams as streams, at 4-s windows, 0.990 /
+    0.954 against 0.979 / 0.901 (seed 0). Everything else keeps CNNs (:func:`ensemble_size`):
+    repeats, where the member was behind (the earable streams, 2 takes: 0.767 against 0.843);
+    rate channels (ActRecTut with its channels named as rates, at 3-s windows: 0.983 / 0.853; a
+    simulated user's new session, simulated: 16 of 42 gestures found against 41); takes alone
+    (with their templates; the member not tried there). Either count given makes the other 0
+    unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
         return replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
-    if 0 < spec.fixed_s <= settings.window_s and not spec.integrate and not _repeats(data, spec, settings):
+    if 0 < spec.fixed_s <= settings.window_max_s and not spec.integrate and not _repeats(data, spec, settings):
         return replace(settings, members=0, rocket_members=1)
     return replace(ensemble_size(data, settings), rocket_members=0)
 
@@ -258,7 +106,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     torch.set_num_threads(settings.threads)
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
-    xs, ys, raw, backgrounds = take_features(data, spec)
+    xs, ys, raw, backgrounds = take_features(data, spec, settings.crop_hop_s)
     has_null = REST in ys
     window_s = spec.fixed_s or settings.window_s
     mixing = settings.mix_per_take > 0 and bool(backgrounds) and any(lab != REST for lab, _ in raw)
