@@ -63,6 +63,13 @@ ROOM_S = 0.8
 """A window holds a gesture whole when it is this much longer than the gesture's median duration."""
 
 
+def longer_than_window(durations_s: dict[str, float], window_s: float) -> list[str]:
+    """The gestures a fixed window of ``window_s`` does not hold whole (median duration + ROOM_S
+    over it), longest first; none without fixed windows."""
+    long = [lab for lab, d in durations_s.items() if window_s > 0 and d + ROOM_S > window_s]
+    return sorted(long, key=lambda lab: -durations_s[lab])
+
+
 def sliding_crops(x: np.ndarray, spec: FeatureSpec, hop_s: float) -> list[np.ndarray]:
     """A gesture longer than the fixed window (``x``: its span and CROP_MARGIN_S either side)
     as the live windows see it while it goes on: every window of the fixed length inside it,
@@ -74,15 +81,18 @@ def sliding_crops(x: np.ndarray, spec: FeatureSpec, hop_s: float) -> list[np.nda
     return [x[a:a + n] for a in range(0, len(x) - n + 1, hop)]
 
 
-def take_features(data: GestureDataset, spec: FeatureSpec, crop_hop_s: float = 0.0):
+def take_features(data: GestureDataset, spec: FeatureSpec, crop_hop_s: float = 0.0,
+                  durations_s: dict[str, float] | None = None):
     """Features of every take and of stream events; rest from rest takes and stream gaps. With
-    ``crop_hop_s``, each performance of a gesture too long for the fixed window (its median
-    duration, :func:`label_durations`, over the window less ROOM_S) also gives the windows
-    sliding over it (:func:`sliding_crops`)."""
+    ``crop_hop_s``, each performance of a gesture too long for the fixed window
+    (:func:`longer_than_window`, by ``durations_s``: :func:`label_durations` when not given) also
+    gives the windows sliding over it (:func:`sliding_crops`)."""
     xs, ys, raw, backgrounds = [], [], [], []
     margin = int(round(CROP_MARGIN_S * spec.rate_hz))
-    long = ({lab for lab, d in label_durations(data, spec).items() if d + ROOM_S > spec.fixed_s}
-            if crop_hop_s > 0 and spec.fixed_s > 0 else set())
+    long = set()
+    if crop_hop_s > 0 and spec.fixed_s > 0:
+        long = set(longer_than_window(label_durations(data, spec) if durations_s is None else durations_s,
+                                      spec.fixed_s))
 
     def crops(label: str, span: np.ndarray) -> None:
         for piece in sliding_crops(span, spec, crop_hop_s):

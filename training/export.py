@@ -15,7 +15,7 @@ from hmi import __version__
 from hmi.errors import HmiError
 from hmi.files import atomic_write
 from hmi.recognition.onnx_model import FORMAT, VERSION
-from training.examples import ROOM_S
+from training.examples import longer_than_window
 
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
@@ -127,13 +127,13 @@ def model_card(path: str, contract: dict, parity: float) -> str:
 
 def _long_gestures(durations_s: dict[str, float], window_s: float, crop_hop_s: float) -> list[str]:
     """The card's line for the gestures a fixed window does not hold whole (told by a part)."""
-    long = sorted((d, lab) for lab, d in durations_s.items() if window_s > 0 and d + ROOM_S > window_s)
+    long = longer_than_window(durations_s, window_s)
     if not long:
         return []
     how = (f"trained on the windows sliding over each performance, {crop_hop_s:g} s apart" if crop_hop_s
            else "trained on each performance's middle")
-    return [f"- longer than the window (median durations): {', '.join(f'{lab} {d:.1f} s' for d, lab in long[::-1])}; "
-            f"told by the part a window holds, {how}"]
+    named = ", ".join(f"{lab} {durations_s[lab]:.1f} s" for lab in long)
+    return [f"- longer than the window (median durations): {named}; told by the part a window holds, {how}"]
 
 
 def _members(history: list[dict]) -> str:

@@ -106,7 +106,8 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     torch.set_num_threads(settings.threads)
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
-    xs, ys, raw, backgrounds = take_features(data, spec, settings.crop_hop_s)
+    durations = label_durations(data, spec)
+    xs, ys, raw, backgrounds = take_features(data, spec, settings.crop_hop_s, durations)
     has_null = REST in ys
     window_s = spec.fixed_s or settings.window_s
     mixing = settings.mix_per_take > 0 and bool(backgrounds) and any(lab != REST for lab, _ in raw)
@@ -153,7 +154,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
                "null_examples": int((y == labels.index(REST)).sum()),
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
-               "durations_s": {k: round(v, 2) for k, v in label_durations(data, spec).items()},
+               "durations_s": {k: round(v, 2) for k, v in durations.items()},
                "repeats": _repeats(data, spec, settings),
                "settings": asdict(settings), "augmentation": asdict(aug)}
     return model, labels, x, summary
