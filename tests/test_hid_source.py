@@ -168,6 +168,21 @@ def test_raw_reports_are_logged_and_replay_exactly(tmp_path):
     assert abs(np.median(np.linalg.norm(gyro[table[:, 0] > 1.5], axis=1)) - 120) < 2.4
 
 
+def test_a_controller_reads_its_motion_from_a_table_that_agrees_with_the_script():
+    """The simulated controller looks its motion up in a table made a block at a time (one call of
+    a long script costs more than a report's period); what it sends is the script's motion."""
+    from hmi.simulator.head_user import demo_session
+
+    motion, _ = demo_session(1, repeats=3)
+    controller = SimulatedController("joycon-r", motion, seed=1)
+    t = np.arange(0, 2.0, 0.015)
+    got = [controller._truth(t_k - np.array([0.010, 0.005, 0.0])) for t_k in t]  # a Switch report's frames
+    want = motion.truth((t[:, None] - np.array([0.010, 0.005, 0.0])).ravel())
+    np.testing.assert_allclose(np.vstack([g for g, _ in got]), want.gyro_dps, atol=1e-6)
+    np.testing.assert_allclose(np.vstack([a for _, a in got]), want.acc_mps2, atol=1e-6)
+    assert np.abs(want.gyro_dps).max() > 10  # the demo user moves in these 2 s
+
+
 def test_run_on_a_controller_drives_the_pointer_and_clicks(tmp_path, monkeypatch, capsys):
     """``hmi run --source sim:?device=...`` is the hid: source on a simulated controller behind
     hidapi's interface; the demo user looks right and nods (a click) in the first 8 s."""

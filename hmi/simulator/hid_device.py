@@ -69,6 +69,7 @@ class SimulatedController:
             self.period_s = 0.004
         self.reports_sent = 0
         self._session_start: float | None = None
+        self._table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def unplug(self) -> None:
         self.plugged = False
@@ -78,11 +79,32 @@ class SimulatedController:
 
     def counts(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(acc, gyro) int16 counts at the motion's times."""
-        truth = self.motion.truth(np.asarray(t_s, dtype=float))
+        gyro_dps, acc_mps2 = self._truth(np.asarray(t_s, dtype=float))
         n = len(t_s)
-        gyro = np.rint(truth.gyro_dps / self._gyro_scale + self._gyro_bias + self.rng.normal(0, 1.5, (n, 3)))
-        acc = np.rint(truth.acc_mps2 / self._acc_scale + self._acc_bias + self.rng.normal(0, 6, (n, 3)))
+        gyro = np.rint(gyro_dps / self._gyro_scale + self._gyro_bias + self.rng.normal(0, 1.5, (n, 3)))
+        acc = np.rint(acc_mps2 / self._acc_scale + self._acc_bias + self.rng.normal(0, 6, (n, 3)))
         return (np.clip(acc, -32768, 32767).astype(int), np.clip(gyro, -32768, 32767).astype(int))
+
+    def _truth(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The motion's rates and specific force at ``t_s``, from a table of the next TABLE_S on a
+        1-ms grid: a report asks for one to three instants, and a long motion script costs
+        milliseconds a call however few they are (the demo's 20 rounds: 7 ms, over the 4-ms report
+        period, so the device fell behind the clock and the run's first seconds never came); the
+        table about 0.07 ms an instant, a report then 0.3 ms."""
+        if len(t_s) == 0 or t_s.max() - t_s.min() > TABLE_S / 2:
+            truth = self.motion.truth(t_s)
+            return truth.gyro_dps, truth.acc_mps2
+        grid = self._table[0] if self._table else None
+        if grid is None or t_s.min() < grid[0] or t_s.max() > grid[-1]:
+            grid = float(t_s.min()) + np.arange(round(TABLE_S / TABLE_STEP_S) + 1) * TABLE_STEP_S
+            truth = self.motion.truth(grid)
+            self._table = (grid, truth.gyro_dps, truth.acc_mps2)
+        grid, gyro, acc = self._table
+        return tuple(np.stack([np.interp(t_s, grid, v[:, k]) for k in range(3)], axis=1) for v in (gyro, acc))
+
+
+TABLE_S, TABLE_STEP_S = 0.5, 0.001
+"""The simulated controller's table of its motion: its length and step (s)."""
 
 
 class _Device:
