@@ -468,6 +468,7 @@ def test_a_gesture_with_a_single_take_gets_a_larger_ensemble():
     assert ensemble_size(GestureDataset("d", takes=one), TrainSettings(members=1)).members == 1  # as said
     streamed = GestureDataset("d", takes=one, streams=[Stream("s", rec, [(0.0, 0.1, "nod")])])
     assert ensemble_size(streamed, TrainSettings()).members == 2  # the stream shows a second nod
+    assert streamed.performances() == {"nod": 2, "shake": 2}  # rest takes are not performances
 
 
 def test_a_dataset_of_streams_alone_trains_and_is_checked_on_its_labelled_gestures(tmp_path, dataset):

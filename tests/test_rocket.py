@@ -176,3 +176,28 @@ def test_the_benchmarks_set_reads_each_setting_as_its_declared_type():
     assert settings_from(["rocket_members=None"]).rocket_members is None
     with pytest.raises(SystemExit, match="takes a whole number"):
         settings_from(["rocket_members=one"])
+
+
+def test_few_performances_give_the_heads_more_draws():
+    from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
+    from hmi.recognition.features import FeatureSpec
+    from training.members import head_draws
+    from training.train import TrainSettings, plan_members
+
+    rec = Recording("r", np.arange(10) / 50.0, np.zeros((10, 1)), ("adc0",))
+
+    def data(nods, shakes):
+        takes = [Take("nod", rec)] * nods + [Take("shake", rec)] * shakes + [Take("rest", rec)] * 9
+        return GestureDataset("d", takes=takes)
+
+    draws = {(n, s): head_draws(data(n, s), TrainSettings()) for n, s in ((1, 5), (2, 2), (3, 5), (5, 5), (9, 9))}
+    assert draws == {(1, 5): 10, (2, 2): 5, (3, 5): 4, (5, 5): 3, (9, 9): 3}  # the fewest: at least 3
+    streamed = GestureDataset("d", takes=data(1, 5).takes, streams=[Stream("s", rec, [(0.0, 0.1, "nod")])])
+    assert head_draws(streamed, TrainSettings()) == 5  # a stream's labelled nod counts
+    assert head_draws(data(1, 5), TrainSettings(rocket_draws=12)) == 12  # as given, when more
+    assert head_draws(data(1, 5), TrainSettings(rocket_draw_performances=0)) == 3  # off
+    planned = plan_members(data(1, 5), FeatureSpec(("adc0",), fixed_s=3.0), TrainSettings())
+    assert (planned.rocket_members, planned.rocket_draws) == (1, 10)
+    assert plan_members(data(1, 5), FeatureSpec(("adc0",), fixed_s=3.0), planned).rocket_draws == 10  # once
+    cnns = plan_members(data(1, 5), FeatureSpec(("adc0",)), TrainSettings())  # takes alone: CNNs
+    assert (cnns.members, cnns.rocket_members, cnns.rocket_draws) == (4, 0, 3)  # no head, nothing drawn for it

@@ -6,13 +6,13 @@ activity, rest) as numpy arrays; each member has its own seed and its own draws.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from hmi.recognition.dataset import REST
 from training.model import GestureCNN
 
 MEMBERS, SINGLE_TAKE_MEMBERS = 2, 4
@@ -25,15 +25,21 @@ def ensemble_size(data, settings):
     digits' validation part (1 take, seeds 0-2): 2 members 0.804, 3 0.818, 4 0.832."""
     if settings.members is not None:
         return settings
-    counts: dict[str, int] = {}
-    for take in data.takes:
-        if take.label != REST:
-            counts[take.label] = counts.get(take.label, 0) + 1
-    for stream in data.streams:
-        for _, _, label in stream.events:
-            counts[label] = counts.get(label, 0) + 1
+    counts = data.performances()
     single = bool(counts) and min(counts.values()) == 1
     return replace(settings, members=SINGLE_TAKE_MEMBERS if single else MEMBERS)
+
+
+def head_draws(data, settings) -> int:
+    """Draws of examples a random-convolution member's head is trained on: ``settings.rocket_draws``,
+    or more for a gesture with few performances — as many as give it the draws of
+    ``settings.rocket_draw_performances`` performances (the head sees each of its examples once,
+    where a CNN sees a new draw every epoch; with one take its three draws held too little of
+    how the gesture varies)."""
+    counts = data.performances()
+    if not counts or settings.rocket_draw_performances <= 0:
+        return settings.rocket_draws
+    return max(settings.rocket_draws, math.ceil(settings.rocket_draw_performances / min(counts.values())))
 
 
 def work_units(settings) -> int:

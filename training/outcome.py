@@ -55,17 +55,14 @@ def few_takes_advice(data) -> list[str]:
     if not gestures:
         raise HmiError(f"{data.folder} has no gesture takes (only {REST}): record takes of at "
                        "least one gesture (DATASET/<gesture>/<take>.csv)")
-    counts = {g: sum(t.label == g for t in data.takes) for g in gestures}
-    for stream in data.streams:
-        for _, _, label in stream.events:
-            counts[label] = counts.get(label, 0) + 1
+    counts = data.performances()
     few = {g: n for g, n in counts.items() if 0 < n < FEW_TAKES}
     if not few:
         return []
     names = ", ".join(f"{g} ({n})" for g, n in few.items())
     continuous = bool(data.streams) or any(t.label == REST for t in data.takes)
-    seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.90 and 0.75 with "
-            "one take, 0.96 and 0.86 with two, 0.99 and 0.92 with five" if continuous else
+    seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.93 and 0.81 with "
+            "one take, 0.97 and 0.88 with two, 0.99 and 0.92 with five" if continuous else
             "on the shared digits set's later takes, isolated: 0.75 with one take, 0.77 with two, 0.78 with five")
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "

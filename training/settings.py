@@ -55,7 +55,14 @@ class TrainSettings:
     rocket_members: int | None = None
     """Random-convolution members (training/rocket.py); None (with ``members`` None): :func:`plan_members`."""
     rocket_draws: int = 3
-    """Epochs' draws of examples their heads are trained on."""
+    """Epochs' draws of examples their heads are trained on, at least (``rocket_draw_performances``)."""
+    rocket_draw_performances: int = 10
+    """More draws for few takes: as many as give the gesture with the fewest performances the draws
+    of this many (training.members.head_draws: 10 draws for one take, 5 for two, 4 for three). On
+    ActRecTut's validation parts (persons 1 and 2, seeds 0-2, at 0.95) 3 / 6 / 10 / 20 draws gave
+    0.836 / 0.882 / 0.897 / 0.910 at one take with 0 / 1 / 1 / 3 false triggers, 3 / 5 / 6 at two
+    takes 0.945 / 0.949 / 0.955 with 8 / 11 / 9; 6 instead of 3 at three and five takes 0.975 /
+    0.986 against 0.972 / 0.983, twice the time. 0: ``rocket_draws`` always."""
     rocket_steps: int = 300
     """L-BFGS iterations at most for a head."""
     rocket_decay: float = 0.01

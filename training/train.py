@@ -30,7 +30,7 @@ from hmi.recognition.dataset import REST, GestureDataset, load_dataset
 from hmi.recognition.features import FeatureSpec, default_spec
 from training.augment import AugmentSettings, augment
 from training.examples import ROOM_S, label_durations, mixed_examples, null_examples, take_features
-from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, work_units
+from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, head_draws, work_units
 from training.model import Ensemble
 from training.outcome import at_least_one, export_checked, few_takes_advice, progress_lines
 from training.rocket import fit_rocket_members
@@ -75,7 +75,8 @@ def repeats_in(data: GestureDataset, window_s: float) -> bool:
 
 
 def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> TrainSettings:
-    """``settings`` with the ensemble decided. Fixed windows (continuous data, at most
+    """``settings`` with the ensemble decided (and its random-convolution heads' draws:
+    :func:`training.members.head_draws`). Fixed windows (continuous data, at most
     ``settings.window_max_s``) of channels of unknown kind (no rate channels, so nothing
     integrated: raw counts, say) for a person whose gestures do not follow themselves within a
     window: one random-convolution member alone (training/rocket.py) — on ActRecTut's
@@ -86,13 +87,16 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     repeats, where the member was behind (the earable streams, 2 takes: 0.767 against 0.843);
     rate channels (ActRecTut with its channels named as rates, at 3-s windows: 0.983 / 0.853; a
     simulated user's new session, simulated: 16 of 42 gestures found against 41); takes alone
-    (with their templates; the member not tried there). Either count given makes the other 0
-    unless given too."""
+    (with their templates; on the digits' validation parts, seeds 0-2, the member beside the two
+    CNNs or instead of them gave 0.958 / 0.962 against 0.950 at 5 takes and 0.964 / 0.969 against
+    0.963 at 2, at 1.4-2.1 ms a window). Either count given makes the other 0 unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
-        return replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
-    if 0 < spec.fixed_s <= settings.window_max_s and not spec.integrate and not _repeats(data, spec, settings):
-        return replace(settings, members=0, rocket_members=1)
-    return replace(ensemble_size(data, settings), rocket_members=0)
+        settings = replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
+    elif 0 < spec.fixed_s <= settings.window_max_s and not spec.integrate and not _repeats(data, spec, settings):
+        settings = replace(settings, members=0, rocket_members=1)
+    else:
+        return replace(ensemble_size(data, settings), rocket_members=0)
+    return replace(settings, rocket_draws=head_draws(data, settings)) if settings.rocket_members else settings
 
 
 def _repeats(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> bool:

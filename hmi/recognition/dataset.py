@@ -66,6 +66,14 @@ class GestureDataset:
         return sorted({t.label for t in self.takes if t.label != REST} |
                       {e[2] for s in self.streams for e in s.events if e[2] != REST})
 
+    def performances(self) -> dict[str, int]:
+        """How many performances of each gesture it holds: its takes and its streams' labelled ones."""
+        counts: dict[str, int] = {}
+        for label in [t.label for t in self.takes] + [e[2] for s in self.streams for e in s.events]:
+            if label != REST:
+                counts[label] = counts.get(label, 0) + 1
+        return counts
+
     @property
     def channels(self) -> list[str]:
         """Channels present in every recording, in the first recording's order."""
