@@ -89,7 +89,7 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     simulated user's new session, simulated: 16 of 42 gestures found against 41); takes alone
     (with their templates; on the digits' validation parts, seeds 0-2, the member beside the two
     CNNs or instead of them gave 0.958 / 0.962 against 0.950 at 5 takes and 0.964 / 0.969 against
-    0.963 at 2, at 1.4-2.1 ms a window). Either count given makes the other 0 unless given too."""
+    0.963 at 2, at 1.1-2.1 ms a window). Either count given makes the other 0 unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
         settings = replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
     elif 0 < spec.fixed_s <= settings.window_max_s and not spec.integrate and not _repeats(data, spec, settings):
