@@ -13,7 +13,8 @@ def add_protocol_arguments(ap) -> None:
     ap.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
                     help="training settings to try on the validation part, e.g. members=3")
     ap.add_argument("--post", nargs="+", default=[], metavar="NAME=VALUE",
-                    help="post-processing to try on the validation part, e.g. rearm_dip=0.1")
+                    help="post-processing to try on the validation part, e.g. rearm_dip=1.0 "
+                         "(in the model's rearm_dip_units)")
     ap.add_argument("--train-as", choices=("takes", "streams"), default="takes",
                     help="give hmi train the training performances cut as takes (default), or each "
                          "stream's training part as a labelled stream")

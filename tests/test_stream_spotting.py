@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from hmi.errors import HmiError
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take
 from hmi.recognition.features import FeatureSpec
 from hmi.recognition.postprocess import Hysteresis, PostProcessor
@@ -64,6 +65,45 @@ def test_the_model_contract_carries_re_arming_and_durations_to_the_chain():
     assert post.hysteresis.rearm_dip == 0.05 and post.hysteresis.durations_s == {"nod": 1.0}
     old = SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.7}, contract={})
     assert PostProcessor.for_model(old).hysteresis.rearm_dip == 0.0  # older models: as before
+
+
+def test_a_confident_models_small_dips_re_arm_in_log_odds():
+    # five performances of a model sure of them all along: 0.999 at each, 0.97 between (a dip of
+    # 0.03 in probability, of 3.4 in log-odds)
+    t, p = repeated(2.0, 5, low=0.97, high=0.999)
+    in_probability = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={"nod": 1.2})
+    assert len(run(in_probability, t, p)) == 1
+    in_log_odds = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                                dip_in_log_odds=True)
+    events = run(in_log_odds, t, p)
+    assert len(events) == 5
+    assert np.allclose(np.diff([e.t_s for e in events[1:]]), 2.0, atol=0.15)
+    # a wobble of 0.998 -> 0.997 (0.4 in log-odds; 0.7 is a factor of two in the odds) is not one
+    t, p = repeated(2.0, 5, low=0.997, high=0.998)
+    assert len(run(PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                                 dip_in_log_odds=True), t, p)) == 1
+
+
+def test_after_a_re_arm_the_peak_is_the_new_performances_own():
+    # a performance, a dip, a second one; then it stays at 0.999 and ticks up to 0.9996 (0.9 in
+    # log-odds above 0.999, but no dip before it): two events, not three
+    p = [0.999] * 5 + [0.97] * 5 + [0.999] * 15 + [0.9996] * 5
+    t = np.arange(len(p)) * 0.1
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 0.5},
+                         dip_in_log_odds=True)
+    assert [round(e.t_s, 1) for e in run(post, t, np.array(p))] == [0.1, 1.0]
+
+
+def test_the_contract_says_what_its_dip_is_measured_in():
+    def model(post):
+        return SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.5},
+                               contract={"postprocess": post, "durations_s": {"nod": 1.0}})
+
+    post = PostProcessor.for_model(model({"rearm_dip": 0.7, "rearm_dip_units": "log-odds"}))
+    assert post.hysteresis.rearm_dip == 0.7 and post.hysteresis.dip_in_log_odds
+    assert not PostProcessor.for_model(model({"rearm_dip": 0.05})).hysteresis.dip_in_log_odds  # as before
+    with pytest.raises(HmiError, match="rearm_dip_units is 'percent'.*update wisp-hmi or train the model again"):
+        PostProcessor.for_model(model({"rearm_dip": 5, "rearm_dip_units": "percent"}))
 
 
 def _recording(name, x, rate=50.0, channels=("a", "b")):

@@ -149,7 +149,8 @@ def test_2_train_with_progress_then_see_the_evaluation(page, ui):
     from hmi.recognition.onnx_model import GestureModel
 
     newest = max((ui["home"] / "users" / "default" / "models").glob("*.onnx"), key=lambda p: p.stat().st_mtime)
-    assert GestureModel(str(newest)).contract["postprocess"]["rearm_dip"] > 0  # trained for repeats
+    post = GestureModel(str(newest)).contract["postprocess"]
+    assert post["rearm_dip"] > 0 and post["rearm_dip_units"] == "log-odds"  # trained for repeats
     shot(page, "gestures-trained")
 
 

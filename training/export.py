@@ -27,9 +27,14 @@ RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
 threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
 0.5-0.9 there: 0.5 finds more and triggers falsely about twice as often; benchmarks/README.md)."""
-REARM_DIP = 0.05
-"""For a model trained for repeats (``TrainSettings.repeats``): chosen on the earable streams'
-validation parts (0.05 of 0.05-0.2)."""
+REARM_DIP_LOG_ODDS = 0.7
+"""For a model trained for repeats (``TrainSettings.repeats``): a dip and a rise of this much in
+log-odds re-arm a gesture that is still on (hmi.recognition.postprocess.Hysteresis). On the earable
+streams' validation parts (6 sessions, 2 and 3 takes, seeds 0 and 1: the mean of the four runs'
+pooled F1) 0.3 / 0.5 / 0.6 / 0.7 / 0.8 / 0.9 / 1.0 / 1.5 gave 0.826 / 0.861 / 0.867 / 0.868 /
+0.863 / 0.854 / 0.838 / 0.692, against 0.851 for the dip of 0.05 in probability used before
+(itself chosen there of 0.05-0.2): better in each of the four runs, misses 791 -> 619 and false
+positives 526 -> 571 in all."""
 
 
 def recommended_threshold(summary: dict) -> float:
@@ -49,7 +54,9 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
                           "std": model.members[0].std.flatten().tolist(), "applied": "inside"},
         "window_s": spec.fixed_s or settings.window_s, "hop_s": settings.hop_s,
         "thresholds": {lab: recommended_threshold(summary) for lab in labels if lab != "rest"},
-        "postprocess": {**RECOMMENDED_POSTPROCESS, "rearm_dip": REARM_DIP if summary.get("repeats") else 0.0},
+        "postprocess": {**RECOMMENDED_POSTPROCESS,
+                        **({"rearm_dip": REARM_DIP_LOG_ODDS, "rearm_dip_units": "log-odds"} if summary.get("repeats")
+                           else {"rearm_dip": 0.0})},
         "durations_s": summary.get("durations_s", {}),
         "templates": getattr(model, "card", None),
         "training": summary,

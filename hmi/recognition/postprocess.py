@@ -18,9 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hmi.errors import HmiError
+
 REST = "rest"
 PEAK_S = 2.0
 """How far back a gesture's peak angular rate is looked for."""
+REARM_DIP_UNITS = ("probability", "log-odds")
+"""What a model contract's ``rearm_dip`` may be measured in (``rearm_dip_units``)."""
+LOG_ODDS_FLOOR = 1e-6
+"""Probabilities are kept this far from 0 and 1 before their log-odds are taken."""
 
 
 @dataclass(frozen=True)
@@ -86,12 +92,15 @@ class Hysteresis:
     rise of ``rearm_dip`` above the low point that follows is a new event — but not before
     ``0.8 x durations_s[label]`` after the last one (nobody does a gesture again before it is
     done; a long gesture's own wobble is not a second one); a label with no duration is never
-    re-armed."""
+    re-armed. With ``dip_in_log_odds`` the dip and the rise are measured in log-odds,
+    log(p / (1 - p)), instead of probability: between two performances a confident model's
+    probability may only fall from 0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds."""
 
     def __init__(self, release: float = 0.3, rearm_dip: float = 0.0,
-                 durations_s: dict[str, float] | None = None):
+                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False):
         self.release, self.rearm_dip = release, rearm_dip
         self.durations_s = durations_s or {}
+        self.dip_in_log_odds = dip_in_log_odds
         self._active: str | None = None
         self._peak = self._low = self._since = 0.0
         self._dipped = False
@@ -103,27 +112,36 @@ class Hysteresis:
                 return self._again(d, p)
             self._active = None
         if d.label != REST:
-            self._start(d, probs_of.get(d.label, d.confidence))
+            self._start(d, self._level(probs_of.get(d.label, d.confidence)))
             return GestureEvent(d.t_s, d.label, d.confidence)
         return None
 
-    def _start(self, d: Decision, p: float) -> None:
-        self._active, self._peak, self._low, self._dipped, self._since = d.label, p, p, False, d.t_s
+    def _level(self, p: float) -> float:
+        """What the dip is measured on: the probability, or its log-odds."""
+        if not self.dip_in_log_odds:
+            return p
+        p = min(max(p, LOG_ODDS_FLOOR), 1.0 - LOG_ODDS_FLOOR)
+        return float(np.log(p / (1.0 - p)))
+
+    def _start(self, d: Decision, level: float) -> None:
+        """``level``: the label's probability as the dip is measured (``_level``)."""
+        self._active, self._peak, self._low, self._dipped, self._since = d.label, level, level, False, d.t_s
 
     def _again(self, d: Decision, p: float) -> GestureEvent | None:
         """The same label still on: a new event after a dip and a rise, if re-arming."""
         duration = self.durations_s.get(self._active)
         if self.rearm_dip <= 0 or duration is None:
             return None
+        level = self._level(p)
         if not self._dipped:
-            self._peak = max(self._peak, p)
-            if p <= self._peak - self.rearm_dip:
-                self._dipped, self._low = True, p
+            self._peak = max(self._peak, level)
+            if level <= self._peak - self.rearm_dip:
+                self._dipped, self._low = True, level
             return None
-        self._low = min(self._low, p)
-        if (d.label == self._active and p >= self._low + self.rearm_dip
+        self._low = min(self._low, level)
+        if (d.label == self._active and level >= self._low + self.rearm_dip
                 and d.t_s - self._since >= 0.8 * duration):
-            self._start(d, p)
+            self._start(d, level)
             return GestureEvent(d.t_s, d.label, d.confidence)
         return None
 
@@ -147,23 +165,28 @@ class PostProcessor:
 
     def __init__(self, labels: list[str], thresholds: dict[str, float], *, consensus=(2, 3),
                  release: float = 0.3, refractory_s: float = 0.6, rearm_dip: float = 0.0,
-                 durations_s: dict[str, float] | None = None):
+                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False):
         self.labels = labels
         self.threshold = ConfidenceThreshold(labels, thresholds)
         self.consensus = Consensus(*consensus)
-        self.hysteresis = Hysteresis(release, rearm_dip, durations_s)
+        self.hysteresis = Hysteresis(release, rearm_dip, durations_s, dip_in_log_odds)
         self.refractory = Refractory(refractory_s)
 
     @classmethod
     def for_model(cls, model) -> "PostProcessor":
         """The chain the model recommends (its contract's thresholds and ``postprocess``;
-        models that name no post-processing get the defaults)."""
+        models that name no post-processing get the defaults; a ``rearm_dip`` is in probability
+        unless ``rearm_dip_units`` says "log-odds")."""
         settings = model.contract.get("postprocess", {})
+        units = settings.get("rearm_dip_units", "probability")
+        if units not in REARM_DIP_UNITS:
+            raise HmiError(f"the model's rearm_dip_units is {units!r}, which this wisp-hmi does not know "
+                           f"({' or '.join(REARM_DIP_UNITS)}): update wisp-hmi or train the model again")
         return cls(model.labels, model.thresholds,
                    consensus=tuple(settings.get("consensus", (2, 3))),
                    release=float(settings.get("release", 0.3)),
                    refractory_s=float(settings.get("refractory_s", 0.6)),
-                   rearm_dip=float(settings.get("rearm_dip", 0.0)),
+                   rearm_dip=float(settings.get("rearm_dip", 0.0)), dip_in_log_odds=units == "log-odds",
                    durations_s={str(k): float(v) for k, v in dict(model.contract.get("durations_s", {})).items()})
 
     def __call__(self, t_s: float, probs: np.ndarray) -> GestureEvent | None:
