@@ -20,7 +20,7 @@ def add_protocol_arguments(ap) -> None:
                          "stream's training part as a labelled stream")
 
 
-POST_SETTINGS = ("release", "refractory_s", "rearm_dip")
+POST_SETTINGS = ("release", "refractory_s", "rearm_dip", "same_gesture_gap_durations")
 
 
 def post_from(pairs: list[str]) -> dict[str, float]:

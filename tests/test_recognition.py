@@ -344,6 +344,7 @@ def test_the_model_recommends_its_post_processing(model_path):
     assert model.contract["postprocess"]["consensus"] == [2, 3]
     assert post.consensus.k == 2 and post.consensus._recent.maxlen == 3
     assert set(post.threshold.thresholds) == {0.7, 0.5}  # 0.7 per gesture; rest never fires
+    assert post.gap.fraction == 0.8 and post.gap.durations_s == model.contract["durations_s"]
 
 
 def test_a_gesture_cut_mid_swing_at_the_window_end_is_not_yet_the_gesture():

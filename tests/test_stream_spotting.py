@@ -106,6 +106,30 @@ def test_the_contract_says_what_its_dip_is_measured_in():
         PostProcessor.for_model(model({"rearm_dip": 5, "rearm_dip_units": "percent"}))
 
 
+def test_a_long_gesture_that_wavers_is_one_event_and_its_next_performance_another():
+    # a 5-s gesture whose probability falls below release for 0.5 s in its middle, then the
+    # same gesture again 6 s after the first started
+    one = [0.97] * 20 + [0.2] * 5 + [0.97] * 20 + [0.0] * 15
+    p = np.array(one + one)
+    t = np.arange(len(p)) * 0.1
+    plain = PostProcessor(["book", "rest"], {"book": 0.5}, durations_s={"book": 5.0})
+    assert [round(e.t_s, 1) for e in run(plain, t, p)] == [0.1, 2.6, 6.1, 8.6]  # two each
+    gap = PostProcessor(["book", "rest"], {"book": 0.5}, durations_s={"book": 5.0}, same_gesture_gap=0.8)
+    assert [round(e.t_s, 1) for e in run(gap, t, p)] == [0.1, 6.1]  # one each
+    unknown = PostProcessor(["book", "rest"], {"book": 0.5}, durations_s={}, same_gesture_gap=0.8)
+    assert len(run(unknown, t, p)) == 4  # no duration known: nothing dropped
+
+
+def test_other_gestures_pass_the_gap_and_old_models_have_none():
+    p = np.array([[0.97, 0.0, 0.03]] * 10 + [[0.0, 0.97, 0.03]] * 10)  # a, then b at once
+    t = np.arange(len(p)) * 0.1
+    post = PostProcessor(["a", "b", "rest"], {"a": 0.5, "b": 0.5}, refractory_s=0.0,
+                         durations_s={"a": 5.0, "b": 5.0}, same_gesture_gap=0.8)
+    assert [e.label for ti, pi in zip(t, p) if (e := post(float(ti), pi))] == ["a", "b"]
+    old = SimpleNamespace(labels=["a", "rest"], thresholds={"a": 0.7}, contract={"postprocess": {}})
+    assert PostProcessor.for_model(old).gap.fraction == 0.0
+
+
 def _recording(name, x, rate=50.0, channels=("a", "b")):
     return Recording(name, np.arange(len(x)) / rate, x, channels)
 

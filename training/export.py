@@ -23,10 +23,15 @@ ROCKET_THRESHOLD = 0.95
 """For a model of random-convolution members alone (their heads trained without label smoothing,
 ``TrainSettings.rocket_label_smoothing``): chosen on ActRecTut's validation parts
 (benchmarks/README.md)."""
-RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6}
+RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6,
+                           "same_gesture_gap_durations": 0.8}
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
 threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
-0.5-0.9 there: 0.5 finds more and triggers falsely about twice as often; benchmarks/README.md)."""
+0.5-0.9 there: 0.5 finds more and triggers falsely about twice as often; benchmarks/README.md).
+``same_gesture_gap_durations`` (no event of a gesture within 0.8 of its duration after the last
+one of it, added 2026-12-17) on ActRecTut's validation parts (both people, 1-3 takes, seeds 0-2,
+18 runs): false positives 16 -> 13 (0.5: 14; 1.0 and 1.2: 13), F1 0.938 -> 0.939, no run worse;
+no change on the earable streams' (re-arming waits as long already)."""
 REARM_DIP_LOG_ODDS = 0.7
 """For a model trained for repeats (``TrainSettings.repeats``): a dip and a rise of this much in
 log-odds re-arm a gesture that is still on (hmi.recognition.postprocess.Hysteresis). On the earable

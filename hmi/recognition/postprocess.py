@@ -8,7 +8,9 @@ A decision is ``(t_s, label, confidence)``; ``rest`` means no gesture. Filters:
 - ``Hysteresis(release, rearm_dip)``: a running gesture stays 'on' until its confidence falls
   below ``release``; only the onset is an event (and, re-arming, each new peak after a dip:
   one gesture done again and again);
-- ``Refractory(seconds)``: no new event for a while after one.
+- ``Refractory(seconds)``: no new event for a while after one;
+- ``SameGestureGap(durations_s, fraction)``: no event of a gesture within ``fraction`` of its
+  duration after the last one of it.
 """
 
 from __future__ import annotations
@@ -160,23 +162,45 @@ class Refractory:
         return e
 
 
+class SameGestureGap:
+    """Drops an event of the gesture of an earlier one within ``fraction`` x that gesture's
+    duration (``durations_s``; none known, none dropped) of it: nobody starts a gesture again
+    before it is done, so a long one whose probability falls below ``release`` in its middle
+    and rises again is one event, not two (re-arming already waits as long: Hysteresis)."""
+
+    def __init__(self, durations_s: dict[str, float] | None = None, fraction: float = 0.0):
+        self.durations_s, self.fraction = durations_s or {}, fraction
+        self._last: dict[str, float] = {}
+
+    def __call__(self, e: GestureEvent | None) -> GestureEvent | None:
+        if e is None:
+            return None
+        last = self._last.get(e.label)
+        if last is not None and e.t_s - last < self.fraction * self.durations_s.get(e.label, 0.0):
+            return None
+        self._last[e.label] = e.t_s
+        return e
+
+
 class PostProcessor:
     """The chain, as the live recogniser and `hmi recognize` both run it."""
 
     def __init__(self, labels: list[str], thresholds: dict[str, float], *, consensus=(2, 3),
                  release: float = 0.3, refractory_s: float = 0.6, rearm_dip: float = 0.0,
-                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False):
+                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False,
+                 same_gesture_gap: float = 0.0):
         self.labels = labels
         self.threshold = ConfidenceThreshold(labels, thresholds)
         self.consensus = Consensus(*consensus)
         self.hysteresis = Hysteresis(release, rearm_dip, durations_s, dip_in_log_odds)
         self.refractory = Refractory(refractory_s)
+        self.gap = SameGestureGap(durations_s, same_gesture_gap)
 
     @classmethod
     def for_model(cls, model) -> "PostProcessor":
         """The chain the model recommends (its contract's thresholds and ``postprocess``;
         models that name no post-processing get the defaults; a ``rearm_dip`` is in probability
-        unless ``rearm_dip_units`` says "log-odds")."""
+        unless ``rearm_dip_units`` says "log-odds"; ``same_gesture_gap_durations`` absent is 0)."""
         settings = model.contract.get("postprocess", {})
         units = settings.get("rearm_dip_units", "probability")
         if units not in REARM_DIP_UNITS:
@@ -187,9 +211,10 @@ class PostProcessor:
                    release=float(settings.get("release", 0.3)),
                    refractory_s=float(settings.get("refractory_s", 0.6)),
                    rearm_dip=float(settings.get("rearm_dip", 0.0)), dip_in_log_odds=units == "log-odds",
+                   same_gesture_gap=float(settings.get("same_gesture_gap_durations", 0.0)),
                    durations_s={str(k): float(v) for k, v in dict(model.contract.get("durations_s", {})).items()})
 
     def __call__(self, t_s: float, probs: np.ndarray) -> GestureEvent | None:
         d = self.consensus(self.threshold(t_s, probs))
         e = self.hysteresis(d, dict(zip(self.labels, map(float, probs))))
-        return self.refractory(e)
+        return self.gap(self.refractory(e))
