@@ -15,6 +15,7 @@ from hmi import __version__
 from hmi.errors import HmiError
 from hmi.files import atomic_write
 from hmi.recognition.onnx_model import FORMAT, VERSION
+from hmi.recognition.postprocess import SAME_GESTURE_FRACTION
 from training.examples import longer_than_window
 
 PARITY_TOLERANCE = 1e-4
@@ -24,7 +25,7 @@ ROCKET_THRESHOLD = 0.95
 ``TrainSettings.rocket_label_smoothing``): chosen on ActRecTut's validation parts
 (benchmarks/README.md)."""
 RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6,
-                           "same_gesture_gap_durations": 0.8}
+                           "same_gesture_gap_durations": SAME_GESTURE_FRACTION}
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
 threshold also on the validation parts of the real streams (bench_actrectut.py prints ours at
 0.5-0.9 there: 0.5 finds more and triggers falsely about twice as often; benchmarks/README.md).

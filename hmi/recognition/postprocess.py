@@ -27,6 +27,9 @@ PEAK_S = 2.0
 """How far back a gesture's peak angular rate is looked for."""
 REARM_DIP_UNITS = ("probability", "log-odds")
 """What a model contract's ``rearm_dip`` may be measured in (``rearm_dip_units``)."""
+SAME_GESTURE_FRACTION = 0.8
+"""Of a gesture's duration: how long after one of its events another can be a new performance
+(re-arming waits this long; new models' ``same_gesture_gap_durations``)."""
 LOG_ODDS_FLOOR = 1e-6
 """Probabilities are kept this far from 0 and 1 before their log-odds are taken."""
 
@@ -92,9 +95,9 @@ class Hysteresis:
     dips between performances (it peaks while one passes the window's middle). Once the running
     label's probability has fallen ``rearm_dip`` below its peak since the last event, the next
     rise of ``rearm_dip`` above the low point that follows is a new event — but not before
-    ``0.8 x durations_s[label]`` after the last one (nobody does a gesture again before it is
-    done; a long gesture's own wobble is not a second one); a label with no duration is never
-    re-armed. With ``dip_in_log_odds`` the dip and the rise are measured in log-odds,
+    ``SAME_GESTURE_FRACTION`` (0.8) x ``durations_s[label]`` after the last one (nobody does a
+    gesture again before it is done; a long gesture's own wobble is not a second one); a label
+    with no duration is never re-armed. With ``dip_in_log_odds`` the dip and the rise are measured in log-odds,
     log(p / (1 - p)), instead of probability: between two performances a confident model's
     probability may only fall from 0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds."""
 
@@ -142,7 +145,7 @@ class Hysteresis:
             return None
         self._low = min(self._low, level)
         if (d.label == self._active and level >= self._low + self.rearm_dip
-                and d.t_s - self._since >= 0.8 * duration):
+                and d.t_s - self._since >= SAME_GESTURE_FRACTION * duration):
             self._start(d, level)
             return GestureEvent(d.t_s, d.label, d.confidence)
         return None
