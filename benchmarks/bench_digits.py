@@ -1,7 +1,7 @@
 """The gesture trainer on real data (isolated takes), beside MiniRocket, MultiRocket-Hydra and
 1-NN DTW on identical splits.
 
-    .venv/bin/python benchmarks/bench_digits.py [--takes 5 3 2 1] [--seeds 0 1 2] [--data DIR]
+    .venv/bin/python benchmarks/bench_digits.py [--takes 5 3 2 1] [--seeds 0 1 2] [--data DIR] [--as-recorded]
     ./run peers   (this benchmark with the peers, in an environment of its own)
 
 Data: ../shared/data/android-imu-digits (one person, ten air-drawn digits, 50 takes each). For k
@@ -33,17 +33,23 @@ from hmi.recognition.dataset import Recording
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "android-imu-digits")
 CHANNELS = ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
+AS_RECORDED = ("the accelerometer and gyroscope named (and the gyroscope in the unit) as the files have "
+               "them, as hmi train sees data nobody has renamed; default: acc_*_mps2, gyro_*_dps")
 
 
-def load_digits(folder: str) -> dict[str, list[Recording]]:
+def load_digits(folder: str, as_recorded: bool = False) -> dict[str, list[Recording]]:
+    """digit -> its takes in time order; ``as_recorded``: the columns' own names and units
+    (accelerometer_x …, gyroscope_x … in rad/s)."""
     takes: dict[str, list[tuple[str, Recording]]] = {}
     for path in sorted(glob.glob(os.path.join(folder, "digit*.csv"))):
         m = re.match(r"digit(\d)_(\d+_\d+)\.csv", os.path.basename(path))
         a = np.genfromtxt(path, delimiter=",", skip_header=1)
         t = (a[:, 0] - a[0, 0]) / 1000.0
-        x = np.hstack([a[:, 2:5], np.degrees(a[:, 5:8])])
+        x = a[:, 2:8] if as_recorded else np.hstack([a[:, 2:5], np.degrees(a[:, 5:8])])
+        with open(path) as f:
+            names = tuple(f.readline().strip().split(",")[2:8]) if as_recorded else CHANNELS
         keep = np.concatenate([[True], np.diff(t) > 0])
-        takes.setdefault(m.group(1), []).append((m.group(2), Recording(path, t[keep], x[keep], CHANNELS)))
+        takes.setdefault(m.group(1), []).append((m.group(2), Recording(path, t[keep], x[keep], names)))
     return {d: [r for _, r in sorted(v, key=lambda item: item[0])] for d, v in takes.items()}
 
 
@@ -55,14 +61,16 @@ def main() -> None:
     parser.add_argument("--data", default=DATA)
     parser.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
                         help="training settings to try on the validation part")
+    parser.add_argument("--as-recorded", action="store_true", help=AS_RECORDED)
     args = parser.parse_args()
     if not glob.glob(os.path.join(args.data, "digit*.csv")):
         raise SystemExit(f"no digit*.csv takes in {os.path.abspath(args.data)}: give the "
                          "android-imu-digits folder with --data DIR")
-    digits = load_digits(args.data)
+    digits = load_digits(args.data, args.as_recorded)
     print(f"{sum(map(len, digits.values()))} takes of {len(digits)} digits from {args.data}; "
           f"seeds {args.seeds}")
-    run_units({"digits": digits}, CHANNELS, args.takes, args.seeds, settings_from(args.set))
+    channels = next(iter(digits.values()))[0].channels
+    run_units({"digits": digits}, channels, args.takes, args.seeds, settings_from(args.set))
     if not takes_protocol.peers_available():
         print("peers skipped: aeon is not installed here (it pins numpy below the project's); "
               "`./run peers` runs this benchmark in an environment of its own with them")

@@ -1,6 +1,6 @@
 """Head gestures from an in-ear IMU (real data), few takes per session, beside the peers.
 
-    .venv/bin/python benchmarks/bench_earable.py [--takes 1 2 3 5] [--seeds 0 1 2] [--data DIR]
+    .venv/bin/python benchmarks/bench_earable.py [--takes 1 2 3 5] [--seeds 0 1 2] [--data DIR] [--as-recorded]
     .venv-peers/bin/python benchmarks/bench_earable.py ...   (with the peers, from aeon)
 
 Data: ../shared/data/earable-head-gestures (6 sessions x 5 head gestures, each gesture's stream
@@ -20,7 +20,7 @@ import argparse
 import glob
 import os
 
-from bench_digits import CHANNELS
+from bench_digits import AS_RECORDED
 from bench_earable_streams import load_units
 from protocol_settings import settings_from
 from stream_protocol import cut
@@ -32,11 +32,11 @@ DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "ea
 MARGIN_S = 0.2
 
 
-def load_sessions(folder: str) -> dict[str, dict[str, list[Recording]]]:
+def load_sessions(folder: str, as_recorded: bool = False) -> dict[str, dict[str, list[Recording]]]:
     """session -> gesture -> its performances in time order, each a Recording cut from its stream
     (read as ``hmi train`` reads streams: bench_earable_streams.load_units)."""
     out: dict[str, dict[str, list[Recording]]] = {}
-    for session, streams in load_units(folder).items():
+    for session, streams in load_units(folder, as_recorded).items():
         for st in streams:
             t = st.recording.t_s
             for start, end, label in st.events:
@@ -54,13 +54,15 @@ def main() -> None:
     parser.add_argument("--data", default=DATA)
     parser.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
                         help="training settings to try on the validation part")
+    parser.add_argument("--as-recorded", action="store_true", help=AS_RECORDED)
     args = parser.parse_args()
     if not glob.glob(os.path.join(args.data, "streams", "session*.csv")):
         raise SystemExit(f"no streams/session*.csv in {os.path.abspath(args.data)}: give the "
                          "earable-head-gestures folder with --data DIR")
-    sessions = load_sessions(args.data)
+    sessions = load_sessions(args.data, args.as_recorded)
     print(f"{len(sessions)} sessions from {args.data}; seeds {args.seeds}")
-    run_units(sessions, CHANNELS, args.takes, args.seeds, settings_from(args.set))
+    channels = next(iter(next(iter(sessions.values())).values()))[0].channels
+    run_units(sessions, channels, args.takes, args.seeds, settings_from(args.set))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Spotting head gestures in real in-ear IMU streams (earable), beside sliding-window peers.
 
-    .venv/bin/python benchmarks/bench_earable_streams.py [--takes 2 3] [--seeds 0 1 2] [--data DIR]
+    .venv/bin/python benchmarks/bench_earable_streams.py [--takes 2 3] [--seeds 0 1 2] [--data DIR] [--as-recorded]
     .venv-peers/bin/python benchmarks/bench_earable_streams.py ...   (with the peers, from aeon)
 
 Data: ../shared/data/earable-head-gestures (6 sessions x 5 head gestures; each gesture's stream
@@ -14,7 +14,8 @@ printed with the minutes they were counted over. Ours is trained as `hmi train -
 therapist would say of a person who does one gesture again and again like this: each is an
 event; the training takes are cut from the streams, so the trainer cannot see it itself).
 Accelerometer and gyroscope as
-bench_earable.py reads them (m/s², the device's rate unit); the magnetometer is left out.
+bench_earable.py reads them (m/s², the device's rate unit; ``--as-recorded``: named as the files
+name them); the magnetometer is left out.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import os
 from dataclasses import replace
 
 import stream_protocol as sp
-from bench_digits import CHANNELS
+from bench_digits import AS_RECORDED, CHANNELS
 from protocol_settings import settings_from
 from stream_report import add_protocol_arguments, post_from, run_units
 
@@ -34,11 +35,14 @@ from hmi.recognition.dataset import Stream
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "earable-head-gestures")
 
 
-def load_units(folder: str) -> dict[str, list[Stream]]:
-    """session -> its five streams, accelerometer and gyroscope named as bench_earable.py names them."""
+def load_units(folder: str, as_recorded: bool = False) -> dict[str, list[Stream]]:
+    """session -> its five streams, accelerometer and gyroscope named as bench_earable.py names them
+    (``as_recorded``: as the files name them, ``acc_x`` … ``gyro_z``, what ``hmi train`` is given
+    when nobody renames the columns)."""
     units: dict[str, list[Stream]] = {}
     for st in sp.load_streams(folder):
-        rec = replace(st.recording, x=st.recording.x[:, :6], channels=CHANNELS)
+        names = st.recording.channels[:6] if as_recorded else CHANNELS
+        rec = replace(st.recording, x=st.recording.x[:, :6], channels=names)
         units.setdefault(st.name.split("_", 1)[0], []).append(replace(st, recording=rec))
     return units
 
@@ -49,12 +53,13 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--sessions", nargs="+", default=None, help="e.g. session1 session4 (default: all)")
     ap.add_argument("--data", default=DATA)
+    ap.add_argument("--as-recorded", action="store_true", help=AS_RECORDED)
     add_protocol_arguments(ap)
     args = ap.parse_args()
     if not glob.glob(os.path.join(args.data, "streams", "session*.csv")):
         raise SystemExit(f"no streams/session*.csv in {os.path.abspath(args.data)}: give the "
                          "earable-head-gestures folder with --data DIR")
-    units = load_units(args.data)
+    units = load_units(args.data, args.as_recorded)
     if args.sessions:
         units = {k: v for k, v in units.items() if k in args.sessions}
     settings = settings_from(["repeats=True", *args.set])  # what a therapist says of these streams

@@ -19,7 +19,7 @@ def trained(data, channels, seed: int, settings: TrainSettings | None = None):
     exported model loaded for one thread: (model, training examples, training s, model KB)."""
     settings = dataclasses.replace(settings or TrainSettings(), seed=seed)
     t0 = time.perf_counter()
-    model, labels, spec, x, summary = train_model(data, default_spec(list(channels)), settings)
+    model, labels, spec, x, summary = train_model(data, default_spec(list(channels), data.recordings), settings)
     train_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "m.onnx")

@@ -4,12 +4,13 @@ contract, the runtime's refusals, post-processing filters, recognition in a stre
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from hmi.cli import main
-from hmi.recognition.dataset import load_dataset
+from hmi.recognition.dataset import Recording, load_dataset
 from hmi.recognition.features import FeatureSpec, RecognitionError, default_spec, window_features
 from hmi.recognition.onnx_model import GestureModel
 from hmi.recognition.postprocess import Consensus, Decision, Hysteresis, PostProcessor, Refractory
@@ -169,6 +170,37 @@ def test_default_channels_prefer_rate_and_specific_force():
     assert spec.integrate == ("gyro_x_dps", "gyro_y_dps", "gyro_z_dps")
     assert spec.centre == ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2")
     assert "mag_x_norm" not in spec.channels
+
+
+def test_axes_named_plainly_are_taken_for_a_gyroscope_and_an_accelerometer_in_any_unit():
+    # a phone's or an earable's export (gyroscope_x in rad/s), a WISP's raw counts (gyro_x)
+    spec = default_spec(["accelerometer_x", "accelerometer_y", "accelerometer_z", "gyroscope_x", "gyroscope_y",
+                         "gyroscope_z", "mag_x_uT"])
+    assert spec.integrate == ("gyroscope_x", "gyroscope_y", "gyroscope_z")
+    assert spec.channels == (*spec.integrate, "accelerometer_x", "accelerometer_y", "accelerometer_z")
+    assert spec.centre == spec.channels  # no recordings show their zero: each window's mean comes off
+    names = ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")
+    rng = np.random.default_rng(5)
+    moving = rng.normal(0, 1, (400, 6)) * [0.5, 0.5, 0.5, 2, 2, 2] + [0.02, -0.01, 0.03, 0.3, 9.8, 0.1]
+    at_zero = default_spec(list(names), [Recording("r", np.arange(400) / 50.0, moving, names)])
+    assert at_zero.integrate == names[:3] and at_zero.centre == names[3:]  # rad/s, read as calibrated rates are
+    counts = default_spec(list(names), [Recording("r", np.arange(400) / 50.0, moving * 40 + 2048, names)])
+    assert counts.integrate == names[:3] and counts.centre == names  # 12-bit counts at mid-scale
+    both = default_spec(["acc_x", "gyro_x", "acc_x_mps2", "gyro_x_dps"])  # hmi record writes both
+    assert both.channels == ("gyro_x_dps", "acc_x_mps2") and both.centre == ("acc_x_mps2",)
+    assert not default_spec(["hand_acc_x", "hand_gyro_x"]).integrate  # not plain axes: unknown kind
+
+
+def test_a_rate_channel_at_mid_scale_is_trimmed_and_integrated_as_one_at_zero():
+    spec = default_spec(["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"])
+    t = np.arange(200) / 50.0
+    x = np.zeros((200, 6))
+    x[80:120, 0] = 40.0 * np.sin(np.pi * (t[80:120] - t[80]) / 0.8)  # a 0.8-s turn amid stillness
+    x[80:120, 3] = 5.0 * np.sin(2 * np.pi * (t[80:120] - t[80]) / 0.8)
+    raw = x + [2048.0, 2010.0, 2080.0, 1500.0, 1600.0, 2600.0]  # 12-bit counts sit at mid-scale
+    assert np.allclose(window_features(raw, spec), window_features(x, spec), atol=1e-3)
+    assert np.allclose(window_features(raw, replace(spec, fixed_s=3.0)), window_features(x, replace(spec, fixed_s=3.0)),
+                       atol=1e-3)
 
 
 def test_post_processing_filters():

@@ -24,7 +24,7 @@ from training.train import TrainSettings, fit, plan_members, plan_windows
 def cross_validate(data: GestureDataset, settings: TrainSettings, most_cnns: int | None = None) -> dict:
     """Leave one take of each gesture out, fold by fold, with the members ``hmi train`` would
     choose for these data (:func:`plan_members`), at most ``most_cnns`` CNNs of them (for speed)."""
-    spec = plan_windows(data, default_spec(data.channels), settings)
+    spec = plan_windows(data, default_spec(data.channels, data.recordings), settings)
     settings = plan_members(data, spec, settings)
     if most_cnns is not None:
         settings = replace(settings, members=min(settings.members, most_cnns))

@@ -31,7 +31,7 @@ def train_simulated_user(user_seed: int, out: str) -> list[str]:
         data_dir = os.path.join(folder, "dataset")
         write_dataset(data_dir, seed=user_seed, takes=8, rest_takes=6, streams=2, stream_s=180.0)
         data = load_dataset(data_dir)
-        spec = default_spec(data.channels)
+        spec = default_spec(data.channels, data.recordings)
         settings = TrainSettings(seed=0)
         model, labels, spec, x, summary = train_model(data, spec, settings)
         return export_model(model, labels, spec, x, summary, out, settings)

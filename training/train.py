@@ -211,9 +211,9 @@ def main(argv=None) -> int:
             if missing:
                 raise HmiError(f"{args.data} has no channel {', '.join(missing)}; it has "
                                f"{', '.join(available)}")
-            spec = default_spec(args.channels)
+            spec = default_spec(args.channels, data.recordings)
         else:
-            spec = default_spec(available)
+            spec = default_spec(available, data.recordings)
         settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats)
         spec = plan_windows(data, spec, settings)
         settings = plan_members(data, spec, settings)

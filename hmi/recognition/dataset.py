@@ -75,9 +75,13 @@ class GestureDataset:
         return counts
 
     @property
+    def recordings(self) -> list[Recording]:
+        return [t.recording for t in self.takes] + [s.recording for s in self.streams]
+
+    @property
     def channels(self) -> list[str]:
         """Channels present in every recording, in the first recording's order."""
-        recs = [t.recording for t in self.takes] + [s.recording for s in self.streams]
+        recs = self.recordings
         common = set(recs[0].channels).intersection(*(r.channels for r in recs[1:]))
         return [c for c in recs[0].channels if c in common]
 

@@ -10,6 +10,7 @@ accelerometer), ``integrate`` channels gain their running integral (rate -> angl
 
 from __future__ import annotations
 
+import re
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -63,17 +64,50 @@ class FeatureSpec:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
-def default_spec(available: list[str]) -> FeatureSpec:
+PLAIN_RATE = re.compile(r"(gyro|gyroscope)_[xyz]", re.IGNORECASE)
+PLAIN_FORCE = re.compile(r"(acc|accel|accelerometer)_[xyz]", re.IGNORECASE)
+"""A gyroscope's and an accelerometer's axes named as loggers write them, without a unit
+(``gyro_x``, ``gyroscope_x``, ``acc_x``, ``accelerometer_x``: a phone's or an earable's export,
+a WISP's raw counts)."""
+
+
+def default_spec(available: list[str], recordings=None) -> FeatureSpec:
     """Angular rate and specific force when present (the default channels), else all, each
     window's mean removed: channels of unknown kind and unit (raw ADC counts, say) have
     offsets that drift, and a gesture is their change, as the random-convolution peers see
     it (their kernels sum to zero). Chosen on the validation parts of ActRecTut's streams:
-    event F1 0.945 against 0.912 uncentred, seed 0 (benchmarks/README.md, bench_actrectut.py)."""
+    event F1 0.945 against 0.912 uncentred, seed 0 (benchmarks/README.md, bench_actrectut.py).
+
+    Without calibrated channels (``gyro_*_dps``, ``acc_*_mps2``), axes named plainly
+    (:data:`PLAIN_RATE`, :data:`PLAIN_FORCE`) are taken for what they are, in whatever unit (once
+    normalised the unit does not matter): the rates are integrated too. Their zero is checked
+    in ``recordings`` (the dataset's: :func:`zero_at_rest`); where it is not shown there (raw counts
+    sit at mid-scale) or no recordings are given, each window's mean comes off the rates before
+    they are integrated. On the earable streams with the columns as recorded (``acc_x`` …
+    ``gyro_z``) the report parts gave 0.690 as channels of unknown kind (2 takes, seed 0), on the
+    digits (``gyroscope_x`` …) the rates' window mean taken off lost 0.02-0.05 against the
+    calibrated names (benchmarks/README.md, ``--as-recorded``)."""
     rate = [c for c in available if c.startswith("gyro_") and c.endswith(("_dps", "_rps"))]
     acc = [c for c in available if c.startswith("acc_") and c.endswith("_mps2")]
     if rate:
         return FeatureSpec(tuple(rate + acc), integrate=tuple(rate), centre=tuple(acc))
+    rate = [c for c in available if PLAIN_RATE.fullmatch(c)]
+    if rate:
+        acc = [c for c in available if PLAIN_FORCE.fullmatch(c)]
+        at_zero = recordings is not None and zero_at_rest(recordings, rate)
+        return FeatureSpec(tuple(rate + acc), integrate=tuple(rate), centre=tuple(acc if at_zero else rate + acc))
     return FeatureSpec(tuple(available), centre=tuple(available))
+
+
+def zero_at_rest(recordings, names: list[str]) -> bool:
+    """Whether each channel of ``names`` reads about zero when still, as a rate in a unit does:
+    over all the recordings its median is within its standard deviation of zero (a phone's or an
+    earable's gyroscope: 0.015-0.24 against 0.47-5.8; 12-bit counts: 430 against 70)."""
+    for name in names:
+        values = np.concatenate([r.x[:, list(r.channels).index(name)] for r in recordings if name in r.channels])
+        if not len(values) or abs(np.median(values)) > values.std():
+            return False
+    return True
 
 
 def resample(t_s: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -89,7 +123,8 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     if len(x) < 4:
         raise RecognitionError("a window needs at least 4 samples")
     moving = [names.index(c) for c in spec.integrate] or list(range(len(names)))
-    energy = np.linalg.norm(x[:, moving] - (0 if spec.integrate else x[:, moving].mean(0)), axis=1)
+    zero_unknown = not spec.integrate or all(names[i] in spec.centre for i in moving)  # raw counts: no zero
+    energy = np.linalg.norm(x[:, moving] - (x[:, moving].mean(0) if zero_unknown else 0), axis=1)
     if spec.fixed_s > 0:
         x, trim = _fixed_length(x, energy, int(round(spec.fixed_s * spec.rate_hz))), False
     lo, hi = 0, len(x)
