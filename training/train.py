@@ -185,7 +185,8 @@ def main(argv=None) -> int:
     parser.add_argument("--data", required=True, metavar="DATASET")
     parser.add_argument("--out", required=True, metavar="MODEL.onnx")
     parser.add_argument("--channels", nargs="+", default=None,
-                        help="input channels (default: gyro_*_dps and acc_*_mps2 when present)")
+                        help="input channels (default: gyro_*_dps and acc_*_mps2 when present, else gyro_x … and "
+                        "acc_x … named plainly, else all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--members", type=at_least_one, default=None,
                         help=f"CNN members (default {MEMBERS}, {SINGLE_TAKE_MEMBERS} when a gesture has one take; "

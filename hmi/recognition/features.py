@@ -84,9 +84,10 @@ def default_spec(available: list[str], recordings=None) -> FeatureSpec:
     in ``recordings`` (the dataset's: :func:`zero_at_rest`); where it is not shown there (raw counts
     sit at mid-scale) or no recordings are given, each window's mean comes off the rates before
     they are integrated. On the earable streams with the columns as recorded (``acc_x`` …
-    ``gyro_z``) the report parts gave 0.690 as channels of unknown kind (2 takes, seed 0), on the
-    digits (``gyroscope_x`` …) the rates' window mean taken off lost 0.02-0.05 against the
-    calibrated names (benchmarks/README.md, ``--as-recorded``)."""
+    ``gyro_z``) the report parts gave 0.690 as channels of unknown kind (2 takes, seed 0) and give
+    the calibrated names' 0.843 so (seeds 0-2); on the digits (``gyroscope_x`` …) the rates' window
+    mean taken off lost 0.02-0.05 against the calibrated names, the zero checked none
+    (benchmarks/README.md, ``--as-recorded``)."""
     rate = [c for c in available if c.startswith("gyro_") and c.endswith(("_dps", "_rps"))]
     acc = [c for c in available if c.startswith("acc_") and c.endswith("_mps2")]
     if rate:
