@@ -191,6 +191,26 @@ def test_axes_named_plainly_are_taken_for_a_gyroscope_and_an_accelerometer_in_an
     assert not default_spec(["hand_acc_x", "hand_gyro_x"]).integrate  # not plain axes: unknown kind
 
 
+def test_hmi_train_reads_plainly_named_columns_as_a_gyroscope_and_an_accelerometer(dataset, tmp_path):
+    import shutil
+
+    plain = tmp_path / "plain"
+    shutil.copytree(dataset, plain)
+    for path in plain.rglob("*.csv"):
+        if not path.name.endswith(".labels.csv"):  # a logger's export: no units in the names
+            lines = path.read_text().split("\n")
+            lines[0] = lines[0].replace("_dps", "").replace("_mps2", "")
+            path.write_text("\n".join(lines))
+    out = tmp_path / "m.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(plain), "--out", str(out),
+                           "--members", "1", "--epochs", "40"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    spec = GestureModel(str(out)).spec
+    assert spec.channels == ("gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z")
+    assert spec.integrate == spec.channels[:3] and spec.centre == spec.channels[3:]  # the simulator's rates sit at zero
+    assert "running integral of gyro_x, gyro_y, gyro_z" in out.with_suffix(".md").read_text()
+
+
 def test_a_rate_channel_at_mid_scale_is_trimmed_and_integrated_as_one_at_zero():
     spec = default_spec(["gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"])
     t = np.arange(200) / 50.0
