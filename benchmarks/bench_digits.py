@@ -45,9 +45,10 @@ def load_digits(folder: str, as_recorded: bool = False) -> dict[str, list[Record
         m = re.match(r"digit(\d)_(\d+_\d+)\.csv", os.path.basename(path))
         a = np.genfromtxt(path, delimiter=",", skip_header=1)
         t = (a[:, 0] - a[0, 0]) / 1000.0
-        x = a[:, 2:8] if as_recorded else np.hstack([a[:, 2:5], np.degrees(a[:, 5:8])])
-        with open(path) as f:
-            names = tuple(f.readline().strip().split(",")[2:8]) if as_recorded else CHANNELS
+        x, names = np.hstack([a[:, 2:5], np.degrees(a[:, 5:8])]), CHANNELS
+        if as_recorded:
+            with open(path) as f:
+                x, names = a[:, 2:8], tuple(f.readline().strip().split(",")[2:8])
         keep = np.concatenate([[True], np.diff(t) > 0])
         takes.setdefault(m.group(1), []).append((m.group(2), Recording(path, t[keep], x[keep], names)))
     return {d: [r for _, r in sorted(v, key=lambda item: item[0])] for d, v in takes.items()}

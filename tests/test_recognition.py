@@ -191,6 +191,17 @@ def test_axes_named_plainly_are_taken_for_a_gyroscope_and_an_accelerometer_in_an
     assert not default_spec(["hand_acc_x", "hand_gyro_x"]).integrate  # not plain axes: unknown kind
 
 
+def test_channels_given_by_name_are_all_used_and_read_for_what_they_are():
+    from hmi.recognition.features import spec_for_channels
+
+    spec = spec_for_channels(["gyro_x", "acc_x", "mag_x"])  # hmi train --channels gyro_x acc_x mag_x
+    assert spec.channels == ("gyro_x", "acc_x", "mag_x") and spec.integrate == ("gyro_x",)
+    assert spec.centre == ("gyro_x", "acc_x", "mag_x")  # the magnetometer as a channel of unknown kind
+    calibrated = spec_for_channels(["gyro_x_dps", "mag_x_norm"])
+    assert calibrated.channels == ("gyro_x_dps", "mag_x_norm") and calibrated.centre == ("mag_x_norm",)
+    assert spec_for_channels(["hand_gyro_x"]) == default_spec(["hand_gyro_x"])
+
+
 def test_hmi_train_reads_plainly_named_columns_as_a_gyroscope_and_an_accelerometer(dataset, tmp_path):
     import shutil
 

@@ -27,7 +27,7 @@ import torch
 from hmi.errors import HmiError
 from hmi.files import check_output
 from hmi.recognition.dataset import REST, GestureDataset, load_dataset
-from hmi.recognition.features import FeatureSpec, default_spec
+from hmi.recognition.features import FeatureSpec, default_spec, spec_for_channels
 from training.augment import AugmentSettings, augment
 from training.examples import ROOM_S, label_durations, mixed_examples, null_examples, take_features
 from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, head_draws, work_units
@@ -185,8 +185,8 @@ def main(argv=None) -> int:
     parser.add_argument("--data", required=True, metavar="DATASET")
     parser.add_argument("--out", required=True, metavar="MODEL.onnx")
     parser.add_argument("--channels", nargs="+", default=None,
-                        help="input channels (default: gyro_*_dps and acc_*_mps2 when present, else gyro_x … and "
-                        "acc_x … named plainly, else all)")
+                        help="input channels, every one used (default: gyro_*_dps and acc_*_mps2 when present, "
+                        "else gyro_x … and acc_x … named plainly, else all)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--members", type=at_least_one, default=None,
                         help=f"CNN members (default {MEMBERS}, {SINGLE_TAKE_MEMBERS} when a gesture has one take; "
@@ -212,7 +212,7 @@ def main(argv=None) -> int:
             if missing:
                 raise HmiError(f"{args.data} has no channel {', '.join(missing)}; it has "
                                f"{', '.join(available)}")
-            spec = default_spec(args.channels, data.recordings)
+            spec = spec_for_channels(args.channels, data.recordings)
         else:
             spec = default_spec(available, data.recordings)
         settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats)

@@ -11,7 +11,7 @@ accelerometer), ``integrate`` channels gain their running integral (rate -> angl
 from __future__ import annotations
 
 import re
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -98,6 +98,15 @@ def default_spec(available: list[str], recordings=None) -> FeatureSpec:
         at_zero = recordings is not None and zero_at_rest(recordings, rate)
         return FeatureSpec(tuple(rate + acc), integrate=tuple(rate), centre=tuple(acc if at_zero else rate + acc))
     return FeatureSpec(tuple(available), centre=tuple(available))
+
+
+def spec_for_channels(channels: list[str], recordings=None) -> FeatureSpec:
+    """Every one of ``channels`` as an input (``hmi train --channels``): those :func:`default_spec`
+    reads as rates and specific force are read so, the others (which it would leave out, the
+    magnetometer say) as channels of unknown kind, each window's mean removed."""
+    spec = default_spec(channels, recordings)
+    others = tuple(c for c in channels if c not in spec.channels)
+    return replace(spec, channels=spec.channels + others, centre=spec.centre + others)
 
 
 def zero_at_rest(recordings, names: list[str]) -> bool:
