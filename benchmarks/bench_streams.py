@@ -49,16 +49,16 @@ BUNDLED = os.path.join(os.path.dirname(__file__), "..", "models", "default.onnx"
 def window_probabilities(model, t_s, x, channels, where):
     r = StreamRecognizer(model, list(channels), where)
     r.process(t_s, x)
-    return np.array(r.window_times), np.array(r.probabilities)
+    return np.array(r.window_times), np.array(r.probabilities), r.motions
 
 
 def labelled_runs(model, folder):
     runs = []
     for s in load_dataset(folder, min_takes=1).streams:
         rec = s.recording
-        times, probs = window_probabilities(model, rec.t_s, rec.x, rec.channels, rec.path)
+        times, probs, motions = window_probabilities(model, rec.t_s, rec.x, rec.channels, rec.path)
         truth = [e for e in s.events if e[2] != REST]
-        runs.append((times, probs, truth, rec.t_s[-1] - rec.t_s[0]))
+        runs.append((times, probs, motions, truth, rec.t_s[-1] - rec.t_s[0]))
     return runs
 
 
@@ -70,8 +70,8 @@ def activity_run(model, user_seed: int, minutes: float):
     background = daily_activity(rng, seconds)
     t, x = SimulatedRecorder(user_seed).record(GestureSession([], user, rng, background=background),
                                                seconds)
-    times, probs = window_probabilities(model, t, x, COLUMNS[1:], "the activity recording")
-    return times, probs, [], seconds
+    times, probs, motions = window_probabilities(model, t, x, COLUMNS[1:], "the activity recording")
+    return times, probs, motions, [], seconds
 
 
 def everyday_runs(model, user_seed: int, user, minutes: float, activity_minutes: float):
@@ -84,17 +84,17 @@ def everyday_runs(model, user_seed: int, user, minutes: float, activity_minutes:
     for k, (seconds, gestures) in enumerate(((60.0 * minutes, labels), (60.0 * activity_minutes, []))):
         session = EverydaySession(gestures, user, np.random.default_rng([user_seed, 42, 11, k]), seconds)
         t, x = SimulatedRecorder(user_seed, session=11 + k).record(session, seconds)
-        times, probs = window_probabilities(model, t, x, COLUMNS[1:], "an everyday recording")
-        runs.append((times, probs, session.labels, seconds))
+        times, probs, motions = window_probabilities(model, t, x, COLUMNS[1:], "an everyday recording")
+        runs.append((times, probs, motions, session.labels, seconds))
     return runs, session.background.episodes
 
 
 def triggers_by_kind(model, run, episodes) -> dict:
     """Where the false triggers of the gesture-free everyday recording fell: per episode kind
     (a detection up to 1.5 s after an episode counts for it), per hour of that kind."""
-    times, probs, _, _ = run
+    times, probs, motions, _, _ = run
     post = PostProcessor.for_model(model)
-    events = [e for e in (post(t, p) for t, p in zip(times, probs)) if e]
+    events = [e for e in (post(t, p, m) for t, p, m in zip(times, probs, motions)) if e]
     out = {}
     for kind in sorted({k for k, _, _ in episodes}):
         spans = [(a, b + 1.5) for k, a, b in episodes if k == kind]
@@ -107,9 +107,9 @@ def triggers_by_kind(model, run, episodes) -> dict:
 def score(runs, make_post):
     tp = fp = fn = 0
     rest_s, latencies = 0.0, []
-    for times, probs, truth, duration in runs:
+    for times, probs, motions, truth, duration in runs:
         post = make_post()
-        events = [e for e in (post(t, p) for t, p in zip(times, probs)) if e]
+        events = [e for e in (post(t, p, m) for t, p, m in zip(times, probs, motions)) if e]
         hits, false, missed, delays = match_events(events, truth)
         tp, fp, fn = tp + hits, fp + false, fn + missed
         latencies += delays

@@ -169,19 +169,19 @@ def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, 
         t0 = time.perf_counter()
         _, recognizer = recognize_recording(gm, rec.t_s[sel], rec.x[sel], channels, sp.stream.name)
         run_s += time.perf_counter() - t0
-        windows.append((recognizer.window_times, recognizer.probabilities))
-    ms_per_window = 1000 * run_s / max(sum(len(t) for t, _ in windows), 1)
+        windows.append((recognizer.window_times, recognizer.probabilities, recognizer.motions))
+    ms_per_window = 1000 * run_s / max(sum(len(t) for t, _, _ in windows), 1)
     own = dict(gm.thresholds)
     out = {}
     for thr in (None, *THRESHOLDS):
         gm.thresholds = own if thr is None else {lab: thr for lab in own}
-        out[thr] = [_replay(PostProcessor.for_model(gm), times, probs) for times, probs in windows]
+        out[thr] = [_replay(PostProcessor.for_model(gm), *window) for window in windows]
     return out, train_s, size_kb, ms_per_window
 
 
-def _replay(post: PostProcessor, times, probs) -> list[Detection]:
+def _replay(post: PostProcessor, times, probs, motions) -> list[Detection]:
     """The post-processing chain over a stream's windows, as the live recogniser runs it."""
-    return [Detection(e.t_s, e.label) for t, p in zip(times, probs) if (e := post(t, p)) is not None]
+    return [Detection(e.t_s, e.label) for t, p, m in zip(times, probs, motions) if (e := post(t, p, m)) is not None]
 
 
 PEERS = ("MiniRocket", "MultiRocket-Hydra")

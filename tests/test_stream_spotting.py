@@ -12,7 +12,7 @@ import pytest
 from hmi.errors import HmiError
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take
 from hmi.recognition.features import FeatureSpec
-from hmi.recognition.postprocess import Hysteresis, PostProcessor
+from hmi.recognition.postprocess import Hysteresis, PauseRearm, PostProcessor
 from training.examples import label_durations
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
@@ -104,6 +104,77 @@ def test_the_contract_says_what_its_dip_is_measured_in():
     assert not PostProcessor.for_model(model({"rearm_dip": 0.05})).hysteresis.dip_in_log_odds  # as before
     with pytest.raises(HmiError, match="rearm_dip_units is 'percent'.*update wisp-hmi or train the model again"):
         PostProcessor.for_model(model({"rearm_dip": 5, "rearm_dip_units": "percent"}))
+
+
+def performances(n: int, period_s: float = 2.0, moving_s: float = 1.2, hop_s: float = 0.1):
+    """Motion of one gesture done n times, one every period_s: 10 (deg/s, say) while it moves, 0.5 in
+    the pause; the probability stays at 0.99 all along (a window holds the last performance)."""
+    t = np.arange(0, period_s * n, hop_s)
+    motion = np.where((t % period_s) < moving_s, 10.0, 0.5)
+    return t, np.full(len(t), 0.99), motion
+
+
+def run_moving(post: PostProcessor, t, p, motion):
+    return [e for ti, pi, mi in zip(t, p, motion) if (e := post(float(ti), np.array([pi, 1 - pi]), mi))]
+
+
+PAUSE = PauseRearm(pause=0.4, move=0.6, after_s=0.7)
+
+
+def test_a_pause_in_the_motion_re_arms_where_the_probability_never_dips():
+    t, p, motion = performances(5)
+    dip_only = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                             dip_in_log_odds=True)
+    assert len(run_moving(dip_only, t, p, motion)) == 1  # no dip: the five are one event
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                         dip_in_log_odds=True, pause=PAUSE)
+    events = [round(e.t_s, 1) for e in run_moving(post, t, p, motion)]
+    # the first at once (two windows agree); each later one 0.7 s after its movement starts
+    assert events == [0.1, 2.7, 4.7, 6.7, 8.7]
+    # no motion known (a model without rate channels): the dip rule, as before
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                         dip_in_log_odds=True, pause=PAUSE)
+    assert len(run(post, t, p)) == 1
+
+
+def test_without_a_pause_or_a_new_movement_there_is_no_new_event():
+    t, p, motion = performances(5)
+
+    def events(p, motion):
+        post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 1.2},
+                             dip_in_log_odds=True, pause=PAUSE)
+        return [round(e.t_s, 1) for e in run_moving(post, t, p, motion)]
+
+    assert events(p, np.full(len(t), 10.0)) == [0.1]  # moving on and on: one gesture
+    assert events(p, np.where(motion > 1, 10.0, 5.0)) == [0.1]  # slowing to half the peak is no pause
+    # paused, then only twitches of 5 (under 0.6 of the peak): no new movement
+    assert events(p, np.where(t < 1.2, 10.0, np.where(motion > 1, 5.0, 0.5))) == [0.1]
+    # 0.7 s into the second movement the model is unsure (under the threshold from 2 s to 3 s):
+    # that one's event waits until the label wins again
+    assert events(np.where((t >= 2.0) & (t < 3.0), 0.45, 0.99), motion)[:2] == [0.1, 3.1]
+
+
+def test_re_arming_on_a_pause_still_waits_for_the_gesture_to_be_done():
+    t, p, motion = performances(4, period_s=1.0, moving_s=0.5)  # a movement every second
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 3.0},
+                         dip_in_log_odds=True, pause=PAUSE)
+    events = [e.t_s for e in run_moving(post, t, p, motion)]
+    assert len(events) == 2 and events[1] - events[0] >= 0.8 * 3.0  # not one every second
+
+
+def test_the_contract_carries_re_arming_on_a_pause():
+    def model(post):
+        return SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.5},
+                               contract={"postprocess": post, "durations_s": {"nod": 1.0}})
+
+    post = PostProcessor.for_model(model({"rearm_dip": 0.7, "rearm_pause": {"pause": 0.4, "move": 0.6,
+                                                                            "after_s": 0.7}}))
+    assert post.hysteresis.pause == PAUSE
+    assert PostProcessor.for_model(model({"rearm_dip": 0.7})).hysteresis.pause is None  # older models
+    with pytest.raises(HmiError, match="rearm_pause .* not \\{pause, move, after_s\\}: train the model again"):
+        PostProcessor.for_model(model({"rearm_pause": {"pause": 0.4}}))
+    with pytest.raises(HmiError, match="needs 0 < pause < move"):
+        PostProcessor.for_model(model({"rearm_pause": {"pause": 0.6, "move": 0.4, "after_s": 0.7}}))
 
 
 def test_a_long_gesture_that_wavers_is_one_event_and_its_next_performance_another():
@@ -252,3 +323,37 @@ def test_the_model_card_names_the_gestures_longer_than_the_window():
     assert "sliding over each performance, 1 s apart" in line
     assert "each performance's middle" in _long_gestures({"book": 7.2}, 3.0, 0.0)[0]
     assert _long_gestures({"nod": 1.2}, 3.5, 1.0) == [] and _long_gestures({"book": 7.2}, 0.0, 1.0) == []
+
+
+def _recognizer(spec):
+    from hmi.recognition.recognizer import StreamRecognizer
+
+    model = SimpleNamespace(spec=spec, labels=["nod", "rest"], thresholds={"nod": 0.5}, window_s=spec.fixed_s,
+                            hop_s=0.1, contract={"postprocess": {}},
+                            predict=lambda feats: np.tile([0.1, 0.9], (len(feats), 1)))
+    return StreamRecognizer(model, list(spec.channels), "a test stream")
+
+
+def test_each_window_carries_its_motion_the_mean_rate_of_its_last_fifth_of_a_second():
+    t = np.arange(0, 8.0, 0.02)
+    moving = (t >= 4.0) & (t < 5.0)
+    gyro = np.where(moving, 30.0, 0.0)
+    x = np.column_stack([gyro, np.full(len(t), 9.8)])
+    spec = FeatureSpec(("gyro_x_dps", "acc_z_mps2"), rate_hz=20.0, length=60, integrate=("gyro_x_dps",),
+                       fixed_s=3.0)
+    rec = _recognizer(spec)
+    rec.process(t, x)
+    motion = dict(zip(np.round(rec.window_times, 1), rec.motions))
+    assert motion[3.5] == pytest.approx(0.0) and motion[4.6] == pytest.approx(30.0)
+    assert motion[6.0] == pytest.approx(0.0)
+    # a rate whose zero is unknown (raw counts, centred): measured from the window's median
+    counts = np.column_stack([2048.0 + gyro, np.full(len(t), 9.8)])
+    rec = _recognizer(FeatureSpec(("gyro_x", "acc_z"), rate_hz=20.0, length=60, integrate=("gyro_x",),
+                                  centre=("gyro_x", "acc_z"), fixed_s=3.0))
+    rec.process(t, counts)
+    motion = dict(zip(np.round(rec.window_times, 1), rec.motions))
+    assert motion[3.5] == pytest.approx(0.0) and motion[4.6] == pytest.approx(30.0)
+    # no rate channel: no motion, and re-arming keeps to the dip
+    rec = _recognizer(FeatureSpec(("acc_z_mps2",), rate_hz=20.0, length=60, fixed_s=3.0))
+    rec.process(t, x[:, 1:])
+    assert rec.motions and set(rec.motions) == {None}

@@ -41,6 +41,13 @@ pooled F1) 0.3 / 0.5 / 0.6 / 0.7 / 0.8 / 0.9 / 1.0 / 1.5 gave 0.826 / 0.861 / 0.
 0.863 / 0.854 / 0.838 / 0.692, against 0.851 for the dip of 0.05 in probability used before
 (itself chosen there of 0.05-0.2): better in each of the four runs, misses 791 -> 619 and false
 positives 526 -> 571 in all."""
+REARM_PAUSE = {"pause": 0.4, "move": 0.6, "after_s": 0.7}
+"""For a model trained for repeats, with rate channels: re-arming on a pause in the motion instead
+of the dip (hmi.recognition.postprocess.PauseRearm) — below 0.4 of the last performance's peak
+motion, then over 0.6 of it, the label still winning 0.7 s into that movement. On the earable
+streams' validation parts (6 sessions, 2 takes, seeds 0 and 1, a /tmp replay of the windows;
+benchmarks/README.md) pooled F1 0.858 with the dip against 0.910-0.948 for pause 0.3-0.6, move
+0.6, after 0.6-0.8 s (0.947 here), false positives 295 -> 32, misses 350 -> 201."""
 
 
 def recommended_threshold(summary: dict) -> float:
@@ -61,8 +68,8 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
         "window_s": spec.fixed_s or settings.window_s, "hop_s": settings.hop_s,
         "thresholds": {lab: recommended_threshold(summary) for lab in labels if lab != "rest"},
         "postprocess": {**RECOMMENDED_POSTPROCESS,
-                        **({"rearm_dip": REARM_DIP_LOG_ODDS, "rearm_dip_units": "log-odds"} if summary.get("repeats")
-                           else {"rearm_dip": 0.0})},
+                        **({"rearm_dip": REARM_DIP_LOG_ODDS, "rearm_dip_units": "log-odds", "rearm_pause": REARM_PAUSE}
+                           if summary.get("repeats") else {"rearm_dip": 0.0})},
         "durations_s": summary.get("durations_s", {}),
         "templates": getattr(model, "card", None),
         "training": summary,

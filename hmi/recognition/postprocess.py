@@ -5,9 +5,9 @@ A decision is ``(t_s, label, confidence)``; ``rest`` means no gesture. Filters:
 
 - ``ConfidenceThreshold``: the best label, if its probability reaches its threshold, else rest;
 - ``Consensus(k, n)``: a label only once k of the last n windows agreed on it;
-- ``Hysteresis(release, rearm_dip)``: a running gesture stays 'on' until its confidence falls
-  below ``release``; only the onset is an event (and, re-arming, each new peak after a dip:
-  one gesture done again and again);
+- ``Hysteresis(release, rearm_dip, pause=…)``: a running gesture stays 'on' until its confidence
+  falls below ``release``; only the onset is an event (and, re-arming, each new peak after a dip,
+  or each new movement after a pause in the motion: one gesture done again and again);
 - ``Refractory(seconds)``: no new event for a while after one;
 - ``SameGestureGap(durations_s, fraction)``: no event of a gesture within ``fraction`` of its
   duration after the last one of it.
@@ -32,6 +32,36 @@ SAME_GESTURE_FRACTION = 0.8
 (re-arming waits this long; new models' ``same_gesture_gap_durations``)."""
 LOG_ODDS_FLOOR = 1e-6
 """Probabilities are kept this far from 0 and 1 before their log-odds are taken."""
+MOTION_S = 0.2
+"""A window's motion (what re-arming on a pause reads): the mean |angular rate| over its last
+this-many seconds (hmi.recognition.recognizer.StreamRecognizer)."""
+
+
+@dataclass(frozen=True)
+class PauseRearm:
+    """Re-arming on a pause in the motion (a model contract's ``rearm_pause``): after an event,
+    once the motion has fallen below ``pause`` x its peak since the event and then risen over
+    ``move`` x that peak, the same label still winning ``after_s`` after that rise is a new
+    event. The window still holds the last performance then, so the probability need not dip."""
+
+    pause: float
+    move: float
+    after_s: float
+
+    @classmethod
+    def from_contract(cls, settings: dict) -> "PauseRearm | None":
+        given = settings.get("rearm_pause")
+        if not given:
+            return None
+        try:
+            out = cls(float(given["pause"]), float(given["move"]), float(given["after_s"]))
+        except (KeyError, TypeError, ValueError):
+            raise HmiError(f"the model's rearm_pause is {given!r}, not {{pause, move, after_s}}: "
+                           "train the model again") from None
+        if not 0 < out.pause < out.move or out.after_s < 0:
+            raise HmiError(f"the model's rearm_pause {given!r} needs 0 < pause < move and after_s >= 0: "
+                           "train the model again")
+        return out
 
 
 @dataclass(frozen=True)
@@ -99,25 +129,35 @@ class Hysteresis:
     gesture again before it is done; a long gesture's own wobble is not a second one); a label
     with no duration is never re-armed. With ``dip_in_log_odds`` the dip and the rise are measured in log-odds,
     log(p / (1 - p)), instead of probability: between two performances a confident model's
-    probability may only fall from 0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds."""
+    probability may only fall from 0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds.
+
+    With ``pause`` (:class:`PauseRearm`) and a window's ``motion`` given, re-arming reads the
+    motion instead of the dip: a pause after the event, then a new movement, and the label
+    still winning ``pause.after_s`` into it (not before the same 0.8 of its duration). Without
+    motion (a model with no rate channel) the dip rule stays."""
 
     def __init__(self, release: float = 0.3, rearm_dip: float = 0.0,
-                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False):
+                 durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False,
+                 pause: PauseRearm | None = None):
         self.release, self.rearm_dip = release, rearm_dip
         self.durations_s = durations_s or {}
         self.dip_in_log_odds = dip_in_log_odds
+        self.pause = pause
         self._active: str | None = None
         self._peak = self._low = self._since = 0.0
         self._dipped = False
+        self._phase, self._motion_peak, self._moved_at = "", 0.0, 0.0
 
-    def __call__(self, d: Decision, probs_of: dict[str, float]) -> GestureEvent | None:
+    def __call__(self, d: Decision, probs_of: dict[str, float], motion: float | None = None) -> GestureEvent | None:
         if self._active is not None:
             p = probs_of.get(self._active, 0.0)
             if p >= self.release and d.label in (REST, self._active):
+                if self.pause is not None and motion is not None:
+                    return self._after_pause(d, p, motion)
                 return self._again(d, p)
             self._active = None
         if d.label != REST:
-            self._start(d, self._level(probs_of.get(d.label, d.confidence)))
+            self._start(d, self._level(probs_of.get(d.label, d.confidence)), motion)
             return GestureEvent(d.t_s, d.label, d.confidence)
         return None
 
@@ -128,9 +168,29 @@ class Hysteresis:
         p = min(max(p, LOG_ODDS_FLOOR), 1.0 - LOG_ODDS_FLOOR)
         return float(np.log(p / (1.0 - p)))
 
-    def _start(self, d: Decision, level: float) -> None:
+    def _start(self, d: Decision, level: float, motion: float | None = None) -> None:
         """``level``: the label's probability as the dip is measured (``_level``)."""
         self._active, self._peak, self._low, self._dipped, self._since = d.label, level, level, False, d.t_s
+        self._phase, self._motion_peak = "moving", motion or 0.0
+
+    def _after_pause(self, d: Decision, p: float, motion: float) -> GestureEvent | None:
+        """The same label still on, re-arming on a pause: moving (the event's own performance:
+        its peak motion kept), paused, moving again (since when), then a new event."""
+        duration = self.durations_s.get(self._active)
+        if self.rearm_dip <= 0 or duration is None:
+            return None
+        if self._phase == "moving":
+            self._motion_peak = max(self._motion_peak, motion)
+            if motion < self.pause.pause * self._motion_peak:
+                self._phase = "paused"
+        elif self._phase == "paused":
+            if motion > self.pause.move * self._motion_peak:
+                self._phase, self._moved_at = "again", d.t_s
+        elif (d.label == self._active and d.t_s - self._moved_at >= self.pause.after_s
+              and d.t_s - self._since >= SAME_GESTURE_FRACTION * duration):
+            self._start(d, self._level(p), motion)
+            return GestureEvent(d.t_s, d.label, d.confidence)
+        return None
 
     def _again(self, d: Decision, p: float) -> GestureEvent | None:
         """The same label still on: a new event after a dip and a rise, if re-arming."""
@@ -191,11 +251,11 @@ class PostProcessor:
     def __init__(self, labels: list[str], thresholds: dict[str, float], *, consensus=(2, 3),
                  release: float = 0.3, refractory_s: float = 0.6, rearm_dip: float = 0.0,
                  durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False,
-                 same_gesture_gap: float = 0.0):
+                 same_gesture_gap: float = 0.0, pause: PauseRearm | None = None):
         self.labels = labels
         self.threshold = ConfidenceThreshold(labels, thresholds)
         self.consensus = Consensus(*consensus)
-        self.hysteresis = Hysteresis(release, rearm_dip, durations_s, dip_in_log_odds)
+        self.hysteresis = Hysteresis(release, rearm_dip, durations_s, dip_in_log_odds, pause)
         self.refractory = Refractory(refractory_s)
         self.gap = SameGestureGap(durations_s, same_gesture_gap)
 
@@ -203,7 +263,8 @@ class PostProcessor:
     def for_model(cls, model) -> "PostProcessor":
         """The chain the model recommends (its contract's thresholds and ``postprocess``;
         models that name no post-processing get the defaults; a ``rearm_dip`` is in probability
-        unless ``rearm_dip_units`` says "log-odds"; ``same_gesture_gap_durations`` absent is 0)."""
+        unless ``rearm_dip_units`` says "log-odds"; ``same_gesture_gap_durations`` absent is 0;
+        ``rearm_pause`` absent: re-arming on the dip alone)."""
         settings = model.contract.get("postprocess", {})
         units = settings.get("rearm_dip_units", "probability")
         if units not in REARM_DIP_UNITS:
@@ -215,9 +276,11 @@ class PostProcessor:
                    refractory_s=float(settings.get("refractory_s", 0.6)),
                    rearm_dip=float(settings.get("rearm_dip", 0.0)), dip_in_log_odds=units == "log-odds",
                    same_gesture_gap=float(settings.get("same_gesture_gap_durations", 0.0)),
+                   pause=PauseRearm.from_contract(settings),
                    durations_s={str(k): float(v) for k, v in dict(model.contract.get("durations_s", {})).items()})
 
-    def __call__(self, t_s: float, probs: np.ndarray) -> GestureEvent | None:
+    def __call__(self, t_s: float, probs: np.ndarray, motion: float | None = None) -> GestureEvent | None:
+        """``motion``: the window's motion (:data:`MOTION_S`; None without rate channels)."""
         d = self.consensus(self.threshold(t_s, probs))
-        e = self.hysteresis(d, dict(zip(self.labels, map(float, probs))))
+        e = self.hysteresis(d, dict(zip(self.labels, map(float, probs))), motion)
         return self.gap(self.refractory(e))

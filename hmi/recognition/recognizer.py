@@ -14,7 +14,7 @@ import numpy as np
 
 from hmi.recognition.features import RecognitionError, resample, select_channels, window_features
 from hmi.recognition.onnx_model import GestureModel
-from hmi.recognition.postprocess import PEAK_S, REST, GestureEvent, PostProcessor
+from hmi.recognition.postprocess import MOTION_S, PEAK_S, REST, GestureEvent, PostProcessor
 
 _MAX_GAP_S = 0.5
 """A longer silence in the stream starts the resampling grid afresh (nothing is invented
@@ -89,12 +89,17 @@ class StreamRecognizer:
         self._next_end: float | None = None
         self.window_times: list[float] = []
         self.probabilities: list[np.ndarray] = []
+        self.motions: list[float | None] = []
+        """Each window's motion (:meth:`_motion`), kept with ``keep_history``."""
         self.recent: list[tuple[float, np.ndarray]] = []
         self._keep = keep_history
         names = [model.spec.channels[i] for i in range(len(self._columns))]
         self._gyro = [i for i, name in enumerate(names) if name.startswith("gyro_") and name.endswith("_dps")]
         self._rest = model.labels.index(REST) if REST in model.labels else None
         spec = model.spec
+        self._rates = [spec.channels.index(c) for c in spec.integrate]
+        self._rates_centred = [i for i in self._rates if spec.channels[i] in spec.centre]
+        self._motion_n = max(1, int(round(MOTION_S * spec.rate_hz)))
         # fixed-length windows (every stream model): each sample resampled once, on one grid
         self._grid = UniformGrid(spec.rate_hz, len(self._columns)) if spec.fixed_s > 0 else None
         self._n_fixed = int(round(spec.fixed_s * spec.rate_hz))
@@ -114,6 +119,18 @@ class StreamRecognizer:
         if not sel.any():
             return 0.0
         return float(np.linalg.norm(self._x[sel][:, self._gyro], axis=1).max())
+
+    def _motion(self, x: np.ndarray) -> float | None:
+        """A window's motion: the mean |angular rate| (its rate channels, in their unit) over its
+        last MOTION_S; a rate whose zero is unknown (centred) measured from the window's median.
+        None for a model without rate channels."""
+        if not self._rates:
+            return None
+        rates = x[:, self._rates].copy()
+        centred = [self._rates.index(i) for i in self._rates_centred]
+        if centred:
+            rates[:, centred] -= np.median(rates[:, centred], axis=0)
+        return float(np.linalg.norm(rates[-self._motion_n:], axis=1).mean())
 
     def process(self, t_s: np.ndarray, x: np.ndarray) -> list[GestureEvent]:
         """Feed samples (t_s increasing; x with the stream's channels); returns new events."""
@@ -145,7 +162,7 @@ class StreamRecognizer:
         if not ends:
             return []
         spec = self.model.spec
-        feats, used = [], []
+        feats, used, motions = [], [], []
         for end in ends:
             if self._grid is not None:
                 x = self._grid.window(end, self._n_fixed)
@@ -158,16 +175,18 @@ class StreamRecognizer:
                 _, x = resample(self._t[sel], self._x[sel], spec.rate_hz)
             feats.append(window_features(x, spec))
             used.append(end)
+            motions.append(self._motion(x))
         if not feats:
             return []
         probs = self.model.predict(np.stack(feats))
         events = []
-        for end, p in zip(used, probs):
+        for end, p, motion in zip(used, probs, motions):
             self.recent.append((end, p))
             if self._keep:
                 self.window_times.append(end)
                 self.probabilities.append(p)
-            event = self.post(end, p)
+                self.motions.append(motion)
+            event = self.post(end, p, motion)
             if event is not None:
                 events.append(dataclasses.replace(event, peak_dps=self._peak_dps(event.t_s)))
         return events
