@@ -17,7 +17,16 @@ class TrainSettings:
     width: int = 40
     label_smoothing: float = 0.1
     window_s: float = 3.0
-    """The shortest fixed window (s); continuous data plans one per dataset (training.train.plan_windows)."""
+    """The live window (s) of a model of takes alone (trimmed windows)."""
+    window_min_s: float = 2.5
+    """The shortest fixed window (s); continuous data plans one per dataset (training.train.plan_windows):
+    at least the slowest gesture's median duration + 0.8 s. ActRecTut (no durations from takes of
+    raw counts: the shortest) gave at 3.0 / 2.5 / 2.0 s 0.961 / 0.959 / 0.976 (person 1) and 0.834
+    / 0.849 / 0.848 (person 2) at one take, 0.989 / 0.994 / 0.990 and 0.911 / 0.931 / 0.924 at two,
+    0.992 / 0.990 / 0.993 and 0.947 / 0.960 / 0.953 at three, with 13 / 7 / 16 false positives in
+    all (validation parts, seeds 0-2, at the model's own threshold): 2.5, the best with no more
+    false triggers. The earable streams' and the simulated users' slowest gestures plan 3 s or more
+    (unchanged)."""
     window_max_s: float = 3.5
     """The longest: ActRecTut's streams (gestures of 2-8 s) gave 0.97-0.99 at 3-4 s and 0.46-0.62
     at the 8.5 s planned for their slowest gesture (validation, 3 takes); a simulated user's

@@ -44,7 +44,7 @@ POINTS_PER_S = 64 / 3.0
 def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -> FeatureSpec:
     """The window for this dataset. Data for continuous recognition (rest recordings or
     streams): fixed live-sized windows, long enough for the user's slowest gesture (its
-    median duration + 0.8 s, rounded up to 0.5 s, at least ``settings.window_s``), so that a
+    median duration + 0.8 s, rounded up to 0.5 s, at least ``settings.window_min_s``), so that a
     take and a stream window look alike, but no longer than ``settings.window_max_s``: a
     longer gesture is told by the part of it a window holds (its windows sliding over it are
     examples too: ``settings.crop_hop_s``). Given ActRecTut's streams as streams (gestures of
@@ -59,7 +59,7 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
         return spec
     durations = label_durations(data, spec, takes=bool(spec.integrate))
     typical = max(durations.values(), default=0.0)
-    window = max(settings.window_s, min(settings.window_max_s, np.ceil(2 * (typical + ROOM_S)) / 2))
+    window = max(settings.window_min_s, min(settings.window_max_s, np.ceil(2 * (typical + ROOM_S)) / 2))
     return replace(spec, fixed_s=float(window), length=int(round(window * POINTS_PER_S)))
 
 
