@@ -325,11 +325,14 @@ def test_the_model_card_names_the_gestures_longer_than_the_window():
     assert _long_gestures({"nod": 1.2}, 3.5, 1.0) == [] and _long_gestures({"book": 7.2}, 0.0, 1.0) == []
 
 
-def _recognizer(spec):
+REPEATS = {"rearm_dip": 0.7, "rearm_dip_units": "log-odds", "rearm_pause": {"pause": 0.4, "move": 0.6, "after_s": 0.7}}
+
+
+def _recognizer(spec, post=REPEATS):
     from hmi.recognition.recognizer import StreamRecognizer
 
     model = SimpleNamespace(spec=spec, labels=["nod", "rest"], thresholds={"nod": 0.5}, window_s=spec.fixed_s,
-                            hop_s=0.1, contract={"postprocess": {}},
+                            hop_s=0.1, contract={"postprocess": post, "durations_s": {"nod": 1.0}},
                             predict=lambda feats: np.tile([0.1, 0.9], (len(feats), 1)))
     return StreamRecognizer(model, list(spec.channels), "a test stream")
 
@@ -357,3 +360,8 @@ def test_each_window_carries_its_motion_the_mean_rate_of_its_last_fifth_of_a_sec
     rec = _recognizer(FeatureSpec(("acc_z_mps2",), rate_hz=20.0, length=60, fixed_s=3.0))
     rec.process(t, x[:, 1:])
     assert rec.motions and set(rec.motions) == {None}
+    # a chain that does not re-arm on a pause (no repeats, or an older model): none measured
+    for post in ({"rearm_dip": 0.0}, {"rearm_dip": 0.7, "rearm_dip_units": "log-odds"}):
+        rec = _recognizer(spec, post)
+        rec.process(t, x)
+        assert rec.motions and set(rec.motions) == {None}

@@ -279,6 +279,11 @@ class PostProcessor:
                    pause=PauseRearm.from_contract(settings),
                    durations_s={str(k): float(v) for k, v in dict(model.contract.get("durations_s", {})).items()})
 
+    @property
+    def reads_motion(self) -> bool:
+        """Whether the chain uses each window's motion (re-arming on a pause)."""
+        return self.hysteresis.pause is not None and self.hysteresis.rearm_dip > 0
+
     def __call__(self, t_s: float, probs: np.ndarray, motion: float | None = None) -> GestureEvent | None:
         """``motion``: the window's motion (:data:`MOTION_S`; None without rate channels)."""
         d = self.consensus(self.threshold(t_s, probs))

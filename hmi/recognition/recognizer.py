@@ -90,15 +90,17 @@ class StreamRecognizer:
         self.window_times: list[float] = []
         self.probabilities: list[np.ndarray] = []
         self.motions: list[float | None] = []
-        """Each window's motion (:meth:`_motion`), kept with ``keep_history``."""
+        """Each window's motion (:meth:`_motion`; None when the chain does not read it), kept with
+        ``keep_history``."""
         self.recent: list[tuple[float, np.ndarray]] = []
         self._keep = keep_history
         names = [model.spec.channels[i] for i in range(len(self._columns))]
         self._gyro = [i for i, name in enumerate(names) if name.startswith("gyro_") and name.endswith("_dps")]
         self._rest = model.labels.index(REST) if REST in model.labels else None
         spec = model.spec
-        self._rates = [spec.channels.index(c) for c in spec.integrate]
-        self._rates_centred = [i for i in self._rates if spec.channels[i] in spec.centre]
+        # the motion, only for a chain that reads it (re-arming on a pause)
+        self._rates = [spec.channels.index(c) for c in spec.integrate] if self.post.reads_motion else []
+        self._centred = [k for k, i in enumerate(self._rates) if spec.channels[i] in spec.centre]
         self._motion_n = max(1, int(round(MOTION_S * spec.rate_hz)))
         # fixed-length windows (every stream model): each sample resampled once, on one grid
         self._grid = UniformGrid(spec.rate_hz, len(self._columns)) if spec.fixed_s > 0 else None
@@ -123,13 +125,12 @@ class StreamRecognizer:
     def _motion(self, x: np.ndarray) -> float | None:
         """A window's motion: the mean |angular rate| (its rate channels, in their unit) over its
         last MOTION_S; a rate whose zero is unknown (centred) measured from the window's median.
-        None for a model without rate channels."""
+        None for a model without rate channels, or a chain that does not read it."""
         if not self._rates:
             return None
-        rates = x[:, self._rates].copy()
-        centred = [self._rates.index(i) for i in self._rates_centred]
-        if centred:
-            rates[:, centred] -= np.median(rates[:, centred], axis=0)
+        rates = x[:, self._rates]  # a copy: fancy indexing
+        if self._centred:
+            rates[:, self._centred] -= np.median(rates[:, self._centred], axis=0)
         return float(np.linalg.norm(rates[-self._motion_n:], axis=1).mean())
 
     def process(self, t_s: np.ndarray, x: np.ndarray) -> list[GestureEvent]:
