@@ -1,7 +1,7 @@
 """Spotting arm gestures in real continuous streams (ActRecTut), beside sliding-window peers.
 
     .venv/bin/python benchmarks/bench_actrectut.py [--takes 3 5] [--seeds 0 1 2] [--data DIR]
-                                                   [--train-as takes|streams]
+                                                   [--train-as takes|streams] [--self-train]
     .venv-peers/bin/python benchmarks/bench_actrectut.py ...   (with the peers, from aeon)
 
 Data: ../shared/data/actrectut-arm-gestures (2 people, one 33-37 min session each at 32 Hz, 3 arm
@@ -39,7 +39,7 @@ def main() -> None:
             raise SystemExit(f"no {path}: give the actrectut-arm-gestures folder with --data DIR")
     units = {st.name: [st] for st in sp.load_streams(args.data) if st.name in args.people}
     run_units(units, args.takes, args.seeds, not args.no_peer, settings_from(args.set),
-              post_from(args.post), args.train_as == "streams")
+              post_from(args.post), args.train_as == "streams", args.self_train)
 
 
 if __name__ == "__main__":

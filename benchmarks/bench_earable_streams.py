@@ -64,7 +64,7 @@ def main() -> None:
         units = {k: v for k, v in units.items() if k in args.sessions}
     settings = settings_from(["repeats=True", *args.set])  # what a therapist says of these streams
     run_units(units, args.takes, args.seeds, not args.no_peer, settings,
-              post_from(args.post), args.train_as == "streams")
+              post_from(args.post), args.train_as == "streams", args.self_train)
 
 
 if __name__ == "__main__":

@@ -143,16 +143,19 @@ def training_streams(splits: list[Split]) -> list[Stream]:
     return out
 
 
-def training_data(splits: list[Split], as_streams: bool = False) -> GestureDataset:
+def training_data(splits: list[Split], as_streams: bool = False, unlabelled: bool = False) -> GestureDataset:
     """What ``hmi train`` is given: takes (the performances cut with MARGIN_S, rest pieces), or
-    (``as_streams``) the training parts as labelled streams."""
+    (``as_streams``) the training parts as labelled streams; with ``unlabelled``, each stream's
+    validation part as a recording of ordinary use, its labels withheld (``DATASET/unlabelled/``:
+    training.selftrain) — the report part, later, stays unseen."""
+    extra = [cut(sp.stream, sp.t_split, sp.t_mid, f"{sp.stream.name}:validation") for sp in splits if unlabelled]
     if as_streams:
-        return GestureDataset("unit", streams=training_streams(splits))
-    return GestureDataset("unit", takes=training_takes(splits))
+        return GestureDataset("unit", streams=training_streams(splits), unlabelled=extra)
+    return GestureDataset("unit", takes=training_takes(splits), unlabelled=extra)
 
 
 def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, post: dict | None = None,
-         as_streams: bool = False):
+         as_streams: bool = False, unlabelled: bool = False):
     """Train on the training parts (as takes, or ``as_streams``); the detections on each
     stream's test part at the model's own thresholds and at each of THRESHOLDS: {threshold or
     None: [detections per split]}.
@@ -160,7 +163,9 @@ def ours(splits: list[Split], seed: int, settings: TrainSettings | None = None, 
     model runs once over each test part (one thread, as live: its time a window, features and
     model, is returned last); each threshold replays its windows' probabilities."""
     channels = list(splits[0].stream.recording.channels)
-    gm, _, train_s, size_kb = trained(training_data(splits, as_streams), channels, seed, settings)
+    if unlabelled:  # hmi train --self-train
+        settings = replace(settings or TrainSettings(), self_train=True)
+    gm, _, train_s, size_kb = trained(training_data(splits, as_streams, unlabelled), channels, seed, settings)
     gm.contract["postprocess"] = {**gm.contract.get("postprocess", {}), **(post or {})}
     windows, run_s = [], 0.0
     for sp in splits:

@@ -18,6 +18,11 @@ def add_protocol_arguments(ap) -> None:
     ap.add_argument("--train-as", choices=("takes", "streams"), default="takes",
                     help="give hmi train the training performances cut as takes (default), or each "
                          "stream's training part as a labelled stream")
+    ap.add_argument("--self-train", action="store_true",
+                    help="also give hmi train each stream's validation part as a recording of ordinary use "
+                         "(DATASET/unlabelled/, its labels withheld): the model adapts to it "
+                         "(training.selftrain); the validation figures are then on what it adapted to, "
+                         "the report part stays held out; the peers are not given it")
 
 
 POST_SETTINGS = ("release", "refractory_s", "rearm_dip", "same_gesture_gap_durations")
@@ -38,7 +43,7 @@ def post_from(pairs: list[str]) -> dict[str, float]:
 
 
 def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_peers: bool,
-              settings=None, post: dict | None = None, as_streams: bool = False) -> dict:
+              settings=None, post: dict | None = None, as_streams: bool = False, unlabelled: bool = False) -> dict:
     """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
     pooled: dict[float, list[float]] = {}
     print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
@@ -47,7 +52,7 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
     for k in takes:
         for name, streams in units.items():
             splits = sp.split_unit(streams, k)
-            runs = [sp.ours(splits, seed, settings, post, as_streams) for seed in seeds]
+            runs = [sp.ours(splits, seed, settings, post, as_streams, unlabelled) for seed in seeds]
             scored = {thr: [sp.score(splits, r[0][thr], "validation") for r in runs] for thr in sp.THRESHOLDS}
             val = {thr: np.mean([f1 for f1, _, _ in v]) for thr, v in scored.items()}
             val_ft = {thr: np.mean([ft for _, ft, _ in v]) for thr, v in scored.items()}

@@ -13,7 +13,7 @@ from training.rocket import KERNELS, RocketMember, fit_rocket_members
 
 SETTINGS = SimpleNamespace(members=0, max_epochs=1, rocket_members=1, rocket_draws=2, rocket_steps=100,
                            rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, rocket_label_smoothing=0.0,
-                           seed=3)
+                           rocket_spans=1, seed=3)
 
 
 def test_kernels_are_minirockets_84_that_sum_to_zero():
@@ -40,6 +40,31 @@ def test_ppv_is_the_share_of_time_each_output_is_over_each_bias():
         shifted = net._outputs(torch.from_numpy(x + 5.0))[0].numpy()
     inner = slice(4 * net.dilations[0], 40 - 4 * net.dilations[0])
     assert np.allclose(shifted[..., inner], outs[0][..., inner], atol=1e-4)
+
+
+def test_ppv_over_spans_is_each_half_of_the_window_and_tells_where_a_kernel_fired():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(4, 3, 40)).astype(np.float32)
+    whole = RocketMember(3, 2, np.zeros(3), np.ones(3), 40, np.random.default_rng(5), biases_per_kernel=2)
+    halves = RocketMember(3, 2, np.zeros(3), np.ones(3), 40, np.random.default_rng(5), biases_per_kernel=2, spans=2)
+    whole.fit_biases(x, np.random.default_rng(6))
+    halves.fit_biases(x, np.random.default_rng(6))  # the same kernels, channels and biases
+    with torch.no_grad():
+        one, two = whole.ppv(torch.from_numpy(x)).numpy(), halves.ppv(torch.from_numpy(x)).numpy()
+    assert two.shape == (4, 2 * one.shape[1])
+    per = 84 * 2  # a dilation's features: its first half's, then its second half's
+    for i in range(len(whole.dilations)):
+        first, second = two[:, 2 * i * per:(2 * i + 1) * per], two[:, (2 * i + 1) * per:(2 * i + 2) * per]
+        assert np.allclose((first + second) / 2, one[:, i * per:(i + 1) * per], atol=1e-6)
+    # the same burst early or late in the window: the whole window's shares hardly differ, the halves' do
+    t = np.arange(40)
+    early, late = (np.zeros((1, 3, 40), np.float32) for _ in range(2))
+    early[0, 0] = np.sin(t) * (np.abs(t - 10) < 6)
+    late[0, 0] = np.sin(t) * (np.abs(t - 29) < 6)
+    with torch.no_grad():
+        gap = {n: np.abs(net.ppv(torch.from_numpy(early)) - net.ppv(torch.from_numpy(late))).numpy().mean()
+               for n, net in ((1, whole), (2, halves))}
+    assert gap[2] > 5 * gap[1]  # on average over the features (the whole window's differ at its ends only)
 
 
 def _shapes(rng, n):
@@ -109,9 +134,10 @@ def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_as
         assert recommended_threshold({"members": members}) == RECOMMENDED_THRESHOLD  # CNNs keep 0.7
 
 
-def test_an_ensemble_with_a_member_exports_with_parity(tmp_path):
+@pytest.mark.parametrize("spans", [1, 2])
+def test_an_ensemble_with_a_member_exports_with_parity(tmp_path, spans):
     ort = pytest.importorskip("onnxruntime")
-    net, _ = _fit()
+    net, _ = _fit(rocket_spans=spans)
     model = Ensemble([net]).eval()
     x, _ = _shapes(np.random.default_rng(9), 30)
     path = str(tmp_path / "m.onnx")
@@ -151,9 +177,9 @@ def test_the_plan_gives_continuous_raw_data_without_repeats_the_member_and_keeps
 
 def test_progress_and_the_card_name_the_members(capsys):
     from training.export import _members
-    from training.outcome import progress_lines
+    from training.outcome import ProgressLines
 
-    report = progress_lines(SimpleNamespace(members=1, rocket_members=1, max_epochs=10))
+    report = ProgressLines(SimpleNamespace(members=1, rocket_members=1, max_epochs=10))
     for done in range(1, 12):
         report(done, 11, 0.25)
     out = capsys.readouterr().out

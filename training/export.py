@@ -131,6 +131,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         *_long_gestures(t.get("durations_s", {}), f.get("fixed_s", 0.0), t.get("settings", {}).get("crop_hop_s", 0)),
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
+        *_self_training(t.get("self_training")),
         f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
         *([f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
@@ -154,6 +155,16 @@ def _long_gestures(durations_s: dict[str, float], window_s: float, crop_hop_s: f
            else "trained on each performance's middle")
     named = ", ".join(f"{lab} {durations_s[lab]:.1f} s" for lab in long)
     return [f"- longer than the window (median durations): {named}; told by the part a window holds, {how}"]
+
+
+def _self_training(said: dict | None) -> list[str]:
+    """The card's line for what self-training added (training.selftrain), if it ran."""
+    if not said:
+        return []
+    takes = ", ".join(f"{n} {lab}" for lab, n in sorted(said["gesture_takes"].items())) or "no gesture"
+    return [f"- self-trained: the first model found {takes} and {said['rest_windows']} rest windows in "
+            f"{said['recordings']} unlabelled recording(s) of {said['minutes']:g} min (DATASET/unlabelled/), "
+            "and was trained again with them (counted among the takes above)"]
 
 
 def _members(history: list[dict]) -> str:

@@ -11,14 +11,21 @@ from hmi.errors import HmiError
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
 
 
-def progress_lines(settings):
-    """A progress callback printing a line at every tenth of the work (member, epoch, loss)."""
-    shown = [-1]
+class ProgressLines:
+    """A progress callback printing a line at every tenth of the work (member, epoch, loss).
+    ``plan(settings)``: the fit says which members it trains (a second fit may train others)."""
 
-    def report(done: int, total: int, loss: float) -> None:
+    def __init__(self, settings):
+        self.settings, self.shown = settings, -1
+
+    def plan(self, settings) -> None:
+        self.settings, self.shown = settings, -1
+
+    def __call__(self, done: int, total: int, loss: float) -> None:
+        settings = self.settings
         tenth = 10 * done // total
-        if tenth > shown[0]:
-            shown[0] = tenth
+        if tenth > self.shown:
+            self.shown = tenth
             member, epoch = divmod(done - 1, settings.max_epochs)
             if member < settings.members:
                 print(f"training: {10 * tenth:3d} % (member {member + 1} of {settings.members}, "
@@ -27,8 +34,6 @@ def progress_lines(settings):
                 k = done - settings.members * settings.max_epochs
                 print(f"training: {10 * tenth:3d} % (random-convolution member {k} of "
                       f"{settings.rocket_members}), loss {loss:.3f}", flush=True)
-
-    return report
 
 
 FEW_TAKES = 3
@@ -61,8 +66,8 @@ def few_takes_advice(data) -> list[str]:
         return []
     names = ", ".join(f"{g} ({n})" for g, n in few.items())
     continuous = bool(data.streams) or any(t.label == REST for t in data.takes)
-    seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.93 and 0.81 with "
-            "one take, 0.97 and 0.88 with two, 0.99 and 0.92 with five" if continuous else
+    seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.92 and 0.81 with "
+            "one take, 0.97 and 0.90 with two, 0.98 and 0.95 with five" if continuous else
             "on the shared digits set's later takes, isolated: 0.75 with one take, 0.77 with two, 0.78 with five")
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "

@@ -36,8 +36,10 @@ class RocketMember(nn.Module):
     """(n, C, L) raw features -> (n, K) logits."""
 
     def __init__(self, n_features: int, n_labels: int, mean, std, length: int, rng: np.random.Generator,
-                 biases_per_kernel: int = 4, step: float = 0.02):
+                 biases_per_kernel: int = 4, step: float = 0.02, spans: int = 1):
         super().__init__()
+        self.spans = spans
+        self.edges = [int(v) for v in np.linspace(0, length, spans + 1).round()]
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).view(1, -1, 1))
         self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).view(1, -1, 1))
         top = max(1.0, (length - 1) / (TAPS - 1))
@@ -60,7 +62,7 @@ class RocketMember(nn.Module):
         for p in self.parameters():
             p.requires_grad_(False)
         self.step = step
-        n_ppv = len(self.dilations) * len(KERNELS) * biases_per_kernel
+        n_ppv = len(self.dilations) * len(KERNELS) * biases_per_kernel * spans
         self.register_buffer("bias", torch.zeros(len(self.dilations), len(KERNELS), biases_per_kernel, 1))
         self.register_buffer("scale", torch.ones(len(self.dilations), len(KERNELS), 1, 1))
         self.register_buffer("ppv_mean", torch.zeros(1, n_ppv))
@@ -90,11 +92,16 @@ class RocketMember(nn.Module):
         self.scale.copy_(torch.from_numpy(scale))
 
     def ppv(self, x: torch.Tensor) -> torch.Tensor:
-        """(n, C, L) -> (n, n_ppv): the share of time each kernel's output is over each bias."""
+        """(n, C, L) -> (n, n_ppv): the share of time each kernel's output is over each bias, in
+        each of ``spans`` equal spans of the window (MiniRocket's PPV is the whole window's: blind
+        to where in it a kernel fired)."""
         parts = []
         for i, out in enumerate(self._outputs(x)):
             over = torch.sigmoid((out.unsqueeze(2) - self.bias[i]) / self.scale[i])  # (n, 84, q, L)
-            parts.append(over.mean(-1).flatten(1))
+            if self.spans == 1:
+                parts.append(over.mean(-1).flatten(1))
+                continue
+            parts += [over[..., a:b].mean(-1).flatten(1) for a, b in zip(self.edges[:-1], self.edges[1:])]
         return torch.cat(parts, dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -111,7 +118,7 @@ def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
         torch.manual_seed(settings.seed * 1000 + seed)
         rng = np.random.default_rng([settings.seed, seed])
         net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng,
-                           settings.rocket_biases, settings.rocket_step)
+                           settings.rocket_biases, settings.rocket_step, settings.rocket_spans)
         net.fit_biases(x, rng)
         examples = [draw(rng) for _ in range(settings.rocket_draws)]
         xe = torch.from_numpy(np.concatenate([e[0] for e in examples]))

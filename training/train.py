@@ -26,14 +26,15 @@ import torch
 
 from hmi.errors import HmiError
 from hmi.files import check_output
-from hmi.recognition.dataset import REST, GestureDataset, load_dataset
-from hmi.recognition.features import FeatureSpec, default_spec, spec_for_channels
+from hmi.recognition.dataset import REST, UNLABELLED, GestureDataset, load_dataset
+from hmi.recognition.features import FeatureSpec, default_spec, select_channels, spec_for_channels
 from training.augment import AugmentSettings, augment
 from training.examples import ROOM_S, label_durations, mixed_examples, null_examples, take_features
 from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, head_draws, work_units
 from training.model import Ensemble
-from training.outcome import at_least_one, export_checked, few_takes_advice, progress_lines
+from training.outcome import ProgressLines, at_least_one, export_checked, few_takes_advice
 from training.rocket import fit_rocket_members
+from training.selftrain import self_train
 from training.settings import TrainSettings
 from training.templates import with_templates
 
@@ -105,6 +106,8 @@ def _repeats(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings) -
 
 def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
     settings = plan_members(data, spec, settings)
+    if hasattr(progress, "plan"):  # ProgressLines: the members this fit trains
+        progress.plan(settings)
     if settings.members + settings.rocket_members < 1:
         raise HmiError("an ensemble needs at least one member: give members or rocket_members of 1 or more")
     torch.set_num_threads(settings.threads)
@@ -168,13 +171,15 @@ MIN_EPOCH_EXAMPLES = 256
 """Two minibatches of 128."""
 
 
-def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None):
+def train_model(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progress=None, stage=None):
     """What `hmi train` does between reading the dataset and exporting (the benchmarks call
     this, not :func:`fit`, so they measure the command): the window planned for the data,
-    then the fit (which decides the ensemble's size). Returns (model, labels, planned spec,
-    examples, summary)."""
+    then the fit (which decides the ensemble's size), then, with recordings of ordinary use,
+    the fit again with what the model found in them (training.selftrain; ``stage`` is told).
+    Returns (model, labels, planned spec, examples, summary)."""
     spec = plan_windows(data, spec, settings)
-    model, labels, x, summary = fit(data, spec, settings, progress=progress)
+    first = fit(data, spec, settings, progress=progress)
+    model, labels, x, summary = self_train(data, spec, settings, first, fit, progress=progress, stage=stage)
     return model, labels, spec, x, summary
 
 
@@ -196,6 +201,9 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,
                         help="the person does one gesture again and again, quicker than a window "
                              "(each is an event); default: decided from the streams")
+    parser.add_argument("--self-train", action="store_true",
+                        help="adapt to the recordings of ordinary use in DATASET/unlabelled/: train again with "
+                             "the gestures and rest the first model finds in them (docs/recognition.md)")
     parser.add_argument("--force", action="store_true", help="replace MODEL.onnx (and its card) if they exist")
     args = parser.parse_args(argv)
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -215,21 +223,36 @@ def main(argv=None) -> int:
             spec = spec_for_channels(args.channels, data.recordings)
         else:
             spec = default_spec(available, data.recordings)
-        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats)
+        if args.self_train and not data.unlabelled:
+            raise HmiError(f"--self-train: {os.path.join(args.data, UNLABELLED)} holds no recordings; put "
+                           "recordings of the person's ordinary use there (hmi record, then hmi export --csv)")
+        for rec in data.unlabelled if args.self_train else []:  # before the first fit, not after it
+            select_channels(list(rec.channels), spec, rec.path)
+        if data.unlabelled and not args.self_train:
+            few_lines.append(f"{UNLABELLED}/ holds {len(data.unlabelled)} recording(s) of ordinary use, not used: "
+                             "--self-train adapts the model to them (it finds more gestures, and may take "
+                             "look-alike gestures for each other: docs/recognition.md)")
+        settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats,
+                                 self_train=args.self_train)
         spec = plan_windows(data, spec, settings)
-        settings = plan_members(data, spec, settings)
+        planned = plan_members(data, spec, settings)  # fit plans it again, for the data it is given
         if sys.stdout.isatty():
             with Progress(TextColumn("training"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                           TextColumn("loss {task.fields[loss]:.3f}"), TimeRemainingColumn(),
                           transient=True) as bar:
-                task = bar.add_task("train", total=work_units(settings), loss=0.0)
+                task = bar.add_task("train", total=work_units(planned), loss=0.0)
+
+                def stage(text: str) -> None:
+                    bar.console.print(text)
+                    bar.reset(task)
+
                 model, labels, spec, x, summary = train_model(
-                    data, spec, settings,
-                    progress=lambda done, total, loss: bar.update(task, completed=done, loss=loss))
+                    data, spec, settings, stage=stage,
+                    progress=lambda done, total, loss: bar.update(task, completed=done, total=total, loss=loss))
         else:  # a log, a pipe, the workbench: a line per tenth of the work
-            model, labels, spec, x, summary = train_model(data, spec, settings,
-                                                          progress=progress_lines(settings))
-        lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, settings, data)
+            model, labels, spec, x, summary = train_model(data, spec, settings, progress=ProgressLines(planned),
+                                                          stage=lambda text: print(text, flush=True))
+        lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, planned, data)
     except HmiError as exc:
         print(f"hmi train: {exc}", file=sys.stderr)
         return 2

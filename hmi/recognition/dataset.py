@@ -3,6 +3,7 @@
     DATASET/<label>/<any>.csv               one performance of <label> per file
     DATASET/streams/<name>.csv              a continuous recording
     DATASET/streams/<name>.labels.csv       start_s,end_s,label (unlabelled time is rest)
+    DATASET/unlabelled/<name>.csv           ordinary use, its gestures not labelled (self-training)
 
 Every CSV: a header, ``t_s`` (seconds, increasing), then named numeric channels. ``rest``
 (a label folder, or unlabelled stream time) is the null class.
@@ -20,6 +21,8 @@ from hmi.errors import CalibrationError
 from hmi.recognition.features import RecognitionError
 
 REST = "rest"
+UNLABELLED = "unlabelled"
+"""The folder of recordings of ordinary use (not a gesture's takes)."""
 MIN_TAKES = 3
 
 
@@ -55,11 +58,13 @@ class Stream:
 
 @dataclass
 class GestureDataset:
-    """A gesture dataset folder: takes per label and streams."""
+    """A gesture dataset folder: takes per label, streams, and recordings of ordinary use whose
+    gestures nobody labelled (``unlabelled``: training.selftrain adapts the model to them)."""
 
     folder: str
     takes: list[Take] = field(default_factory=list)
     streams: list[Stream] = field(default_factory=list)
+    unlabelled: list[Recording] = field(default_factory=list)
 
     @property
     def gestures(self) -> list[str]:
@@ -122,6 +127,10 @@ def load_dataset(folder: str, min_takes: int = MIN_TAKES) -> GestureDataset:
             for name in sorted(os.listdir(path)):
                 if name.endswith(".csv") and not name.endswith(".labels.csv"):
                     data.streams.append(_stream(os.path.join(path, name)))
+            continue
+        if entry == UNLABELLED:
+            data.unlabelled += [read_csv_recording(os.path.join(path, name))
+                                for name in sorted(os.listdir(path)) if name.endswith(".csv")]
             continue
         files = sorted(f for f in os.listdir(path) if f.endswith(".csv"))
         if not files:
