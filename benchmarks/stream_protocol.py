@@ -107,9 +107,7 @@ def unlabelled(t0: float, t1: float, truth) -> list[tuple[float, float]]:
 
 
 def cut(st: Stream, a: float, b: float, name: str) -> Recording:
-    rec = st.recording
-    sel = (rec.t_s >= a) & (rec.t_s <= b)
-    return Recording(name, rec.t_s[sel] - rec.t_s[sel][0], rec.x[sel], rec.channels)
+    return st.recording.between(a, b, name)
 
 
 def training_takes(splits: list[Split]) -> list[Take]:

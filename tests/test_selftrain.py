@@ -26,6 +26,7 @@ def test_a_detection_gives_its_window_as_a_take_and_quiet_windows_away_from_it_g
     take = found.gestures[0].recording
     assert take.t_s[0] == 0 and abs(take.t_s[-1] - 2.5) < 0.03  # the live window that decided: 17.5-20 s
     assert np.allclose(t[(t >= 17.5) & (t <= 20.0)], take.t_s + 17.5)
+    assert len(rec.between(70.0, 80.0, "after its end").t_s) == 0  # nothing there: an empty piece, no error
     ends = np.array([float(r.recording.path.split(" at ")[1].split("-")[1].split(" ")[0]) for r in found.rest])
     assert {r.label for r in found.rest} == {"rest"} and len(ends) == 26
     assert np.all(np.abs(ends - 20.0) > REST_CLEAR_S)

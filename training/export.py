@@ -161,10 +161,10 @@ def _self_training(said: dict | None) -> list[str]:
     """The card's line for what self-training added (training.selftrain), if it ran."""
     if not said:
         return []
-    takes = ", ".join(f"{n} {lab}" for lab, n in sorted(said["gesture_takes"].items())) or "no gesture"
-    return [f"- self-trained: the first model found {takes} and {said['rest_windows']} rest windows in "
-            f"{said['recordings']} unlabelled recording(s) of {said['minutes']:g} min (DATASET/unlabelled/), "
-            "and was trained again with them (counted among the takes above)"]
+    from training.selftrain import described
+
+    return [f"- self-trained: {described(said)}, and trained again with them (DATASET/unlabelled/; counted "
+            "among the takes above)"]
 
 
 def _members(history: list[dict]) -> str:

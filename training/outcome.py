@@ -8,7 +8,7 @@ import argparse
 import os
 
 from hmi.errors import HmiError
-from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
+from hmi.recognition.dataset import REST, GestureDataset, Take
 
 
 class ProgressLines:
@@ -81,10 +81,9 @@ def stream_gestures(data: GestureDataset) -> list[Take]:
     for stream in data.streams:
         rec = stream.recording
         for start, end, label in stream.events:
-            sel = (rec.t_s >= start - 0.25) & (rec.t_s <= end + 0.25)
-            if sel.sum() >= 4:
-                out.append(Take(label, Recording(f"{rec.path} at {start:.1f} s", rec.t_s[sel] - rec.t_s[sel][0],
-                                                 rec.x[sel], rec.channels)))
+            piece = rec.between(start - 0.25, end + 0.25, f"{rec.path} at {start:.1f} s")
+            if len(piece.t_s) >= 4:
+                out.append(Take(label, piece))
     return out
 
 

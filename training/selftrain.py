@@ -24,12 +24,12 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Take
-from hmi.recognition.features import select_channels
 
 REST_BELOW = 0.2
 """A window is taken for rest when every gesture's probability is below this."""
@@ -53,11 +53,16 @@ class Found:
     minutes: float = 0.0
 
     def summary(self, recordings: int) -> dict:
-        per = {}
-        for take in self.gestures:
-            per[take.label] = per.get(take.label, 0) + 1
-        return {"recordings": recordings, "minutes": round(self.minutes, 1), "gesture_takes": per,
-                "rest_windows": len(self.rest)}
+        return {"recordings": recordings, "minutes": round(self.minutes, 1),
+                "gesture_takes": dict(Counter(t.label for t in self.gestures)), "rest_windows": len(self.rest)}
+
+
+def described(said: dict) -> str:
+    """What :meth:`Found.summary` says, in words (the progress line and the model card)."""
+    takes = ", ".join(f"{n} {lab}" for lab, n in sorted(said["gesture_takes"].items())) or "no gesture"
+    n = said["recordings"]
+    return (f"the first model found {takes} and {said['rest_windows']} rest windows in {n} unlabelled "
+            f"recording{'s' if n != 1 else ''} ({said['minutes']:g} min)")
 
 
 def found_in(rec: Recording, window_times, probabilities, events, labels: list[str], window_s: float) -> Found:
@@ -92,9 +97,7 @@ def _spread_by_label(takes: list[Take], most: int) -> list[Take]:
 
 
 def _cut(rec: Recording, a: float, b: float, what: str) -> Recording:
-    sel = (rec.t_s >= a) & (rec.t_s <= b)
-    return Recording(f"{rec.path} at {a:.1f}-{b:.1f} s ({what}, self-training)", rec.t_s[sel] - rec.t_s[sel][0],
-                     rec.x[sel], rec.channels)
+    return rec.between(a, b, f"{rec.path} at {a:.1f}-{b:.1f} s ({what}, self-training)")
 
 
 def find(model_path: str, data: GestureDataset, threads: int) -> Found:
@@ -106,7 +109,6 @@ def find(model_path: str, data: GestureDataset, threads: int) -> Found:
     window_s = float(model.contract["window_s"])
     found = Found()
     for rec in data.unlabelled:
-        select_channels(list(rec.channels), model.spec, rec.path)  # a clear message when one lacks a channel
         events, run = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
         part = found_in(rec, run.window_times, run.probabilities, events, list(model.labels), window_s)
         found.gestures += part.gestures
@@ -132,10 +134,7 @@ def self_train(data: GestureDataset, spec, settings, first, fit, progress=None, 
     found = Found(_spread_by_label(found.gestures, MOST_PER_GESTURE), _spread(found.rest, MOST_REST), found.minutes)
     said = found.summary(len(data.unlabelled))
     if stage:
-        takes = ", ".join(f"{n} {lab}" for lab, n in sorted(said["gesture_takes"].items())) or "no gesture"
-        stage(f"self-training: the first model found {takes} and {said['rest_windows']} rest windows in "
-              f"{said['recordings']} unlabelled recording{'s' if said['recordings'] != 1 else ''} "
-              f"({said['minutes']:g} min); training again with them")
+        stage(f"self-training: {described(said)}; training again with them")
     if found.gestures or found.rest:
         adapted = GestureDataset(data.folder, takes=data.takes + found.gestures + found.rest, streams=data.streams)
         model, labels, x, summary = fit(adapted, spec, settings, progress=progress)

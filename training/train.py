@@ -213,7 +213,7 @@ def main(argv=None) -> int:
         check_output(args.out, force=args.force, inputs=[args.data])
         check_output(os.path.splitext(args.out)[0] + ".md", force=args.force)
         data = load_dataset(args.data, min_takes=1)
-        few_lines = few_takes_advice(data)
+        advice = few_takes_advice(data)
         available = data.channels
         if args.channels:
             missing = [c for c in args.channels if c not in available]
@@ -229,7 +229,7 @@ def main(argv=None) -> int:
         for rec in data.unlabelled if args.self_train else []:  # before the first fit, not after it
             select_channels(list(rec.channels), spec, rec.path)
         if data.unlabelled and not args.self_train:
-            few_lines.append(f"{UNLABELLED}/ holds {len(data.unlabelled)} recording(s) of ordinary use, not used: "
+            advice.append(f"{UNLABELLED}/ holds {len(data.unlabelled)} recording(s) of ordinary use, not used: "
                              "--self-train adapts the model to them (it finds more gestures, and may take "
                              "look-alike gestures for each other: docs/recognition.md)")
         settings = TrainSettings(seed=args.seed, members=args.members, max_epochs=args.epochs, repeats=args.repeats,
@@ -252,7 +252,7 @@ def main(argv=None) -> int:
         else:  # a log, a pipe, the workbench: a line per tenth of the work
             model, labels, spec, x, summary = train_model(data, spec, settings, progress=ProgressLines(planned),
                                                           stage=lambda text: print(text, flush=True))
-        lines = few_lines + export_checked(model, labels, spec, x, summary, args.out, planned, data)
+        lines = advice + export_checked(model, labels, spec, x, summary, args.out, planned, data)
     except HmiError as exc:
         print(f"hmi train: {exc}", file=sys.stderr)
         return 2

@@ -37,6 +37,13 @@ class Recording:
     """(n, c) float64 in ``channels`` order."""
     channels: tuple[str, ...]
 
+    def between(self, a_s: float, b_s: float, path: str) -> "Recording":
+        """Its samples from ``a_s`` to ``b_s`` (both included; none, if none lies there), time
+        from 0, named ``path``."""
+        sel = (self.t_s >= a_s) & (self.t_s <= b_s)
+        t = self.t_s[sel]
+        return Recording(path, t - (t[0] if len(t) else 0.0), self.x[sel], self.channels)
+
 
 @dataclass(frozen=True)
 class Take:
