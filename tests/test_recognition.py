@@ -80,6 +80,25 @@ def test_features_trim_and_stretch_to_one_layout():
     assert f[0, 0] < 20 and f[0].max() > 90  # trimmed close to the movement
 
 
+def test_a_window_is_resampled_as_np_interp_resamples_each_channel_and_centred_channel_by_channel():
+    """The features resample and centre every channel at once (a live window's time): the same
+    values as np.interp a channel at a time and each channel's own mean taken off."""
+    from hmi.recognition.features import _points
+
+    rng = np.random.default_rng(3)
+    for samples in (4, 5, 53, 64, 97):
+        for points in (32, 53, 64):
+            x = rng.normal(0, 300, (samples, 7))
+            at, base = np.linspace(0, samples - 1, points), np.arange(samples)
+            want = np.stack([np.interp(at, base, x[:, i]) for i in range(7)])
+            np.testing.assert_allclose(_points(x, points), want, rtol=0, atol=1e-9)
+    spec = FeatureSpec(("a", "b", "c"), rate_hz=50.0, length=40, centre=("a", "c"), fixed_s=0.8)
+    x = np.column_stack([2048 + rng.normal(0, 30, 40), 100 + rng.normal(0, 5, 40), rng.normal(-7, 2, 40)])
+    f = window_features(x, spec)
+    np.testing.assert_allclose(f[[0, 2]].mean(1), 0, atol=1e-3)  # each centred channel on its own mean
+    np.testing.assert_allclose(f[1], x[:, 1], rtol=1e-6)  # the other as it was (40 samples, 40 points)
+
+
 def test_training_writes_a_model_with_its_contract_and_card(model_path):
     model = GestureModel(str(model_path))
     assert model.labels == sorted(GESTURES) + ["rest"]
@@ -550,12 +569,12 @@ def test_a_dataset_of_streams_alone_trains_and_is_checked_on_its_labelled_gestur
     assert proc.returncode == 0, proc.stderr
     n = len((folder / "s.labels.csv").read_text().strip().splitlines()) - 1
     assert f"of its own gestures ({n}: the takes and the streams' labelled ones)" in proc.stdout
-    assert "random-convolution member 1 of 1" in proc.stdout
-    assert "1 random-convolution member" in out.with_suffix(".md").read_text()
+    assert "random-convolution member 2 of 2" in proc.stdout
+    assert "2 random-convolution members" in out.with_suffix(".md").read_text()
     from hmi.recognition.onnx_model import GestureModel
-    from training.export import ROCKET_THRESHOLD
+    from training.export import ROCKET_ENSEMBLE_THRESHOLD
 
-    assert set(GestureModel(str(out)).thresholds.values()) == {ROCKET_THRESHOLD}  # its own scale
+    assert set(GestureModel(str(out)).thresholds.values()) == {ROCKET_ENSEMBLE_THRESHOLD}  # their own scale
 
 
 def test_few_takes_count_a_streams_performances_and_quote_the_shared_set_like_the_data():

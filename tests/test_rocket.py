@@ -118,7 +118,12 @@ def test_a_member_learns_new_examples_and_its_head_has_one_optimum():
 
 
 def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_asks_for_more():
-    from training.export import RECOMMENDED_THRESHOLD, ROCKET_THRESHOLD, recommended_threshold
+    from training.export import (
+        RECOMMENDED_THRESHOLD,
+        ROCKET_ENSEMBLE_THRESHOLD,
+        ROCKET_THRESHOLD,
+        recommended_threshold,
+    )
 
     x, y = _shapes(np.random.default_rng(7), 90)
     sure = {}
@@ -130,6 +135,9 @@ def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_as
         sure[smoothing] = float(np.median(p.max(1)))
     assert sure[0.0] > 0.95 > sure[0.1]  # smoothed, its new examples would seldom pass 0.95
     assert recommended_threshold({"members": [{"kind": "rocket"}]}) == ROCKET_THRESHOLD > RECOMMENDED_THRESHOLD
+    pair = recommended_threshold({"members": [{"kind": "rocket"}, {"kind": "rocket"}]})
+    assert pair == ROCKET_ENSEMBLE_THRESHOLD and RECOMMENDED_THRESHOLD < pair < ROCKET_THRESHOLD  # averaged: less sure
+    assert recommended_threshold({"members": []}) == RECOMMENDED_THRESHOLD
     for members in ([{"kind": "cnn"}], [{"kind": "cnn"}, {"kind": "rocket"}], [{"member": 0}]):
         assert recommended_threshold({"members": members}) == RECOMMENDED_THRESHOLD  # CNNs keep 0.7
 
@@ -162,7 +170,7 @@ def test_the_plan_gives_continuous_raw_data_without_repeats_the_member_and_keeps
     plan = lambda data, spec, **kw: (lambda s: (s.members, s.rocket_members))(  # noqa: E731
         plan_members(data, spec, TrainSettings(**kw)))
     with_rest = GestureDataset("d", takes=takes + [Take("rest", rec)])
-    assert plan(with_rest, fixed) == (0, 1)
+    assert plan(with_rest, fixed) == (0, 2)  # two random-convolution members (training.members.ROCKET_MEMBERS)
     rates = FeatureSpec(("gyro_x_dps",), fixed_s=3.0, integrate=("gyro_x_dps",))
     assert plan(with_rest, rates) == (2, 0)  # rate channels keep the CNNs
     assert plan(with_rest, FeatureSpec(("gyro_x_dps",), fixed_s=8.5)) == (2, 0)  # so do long windows
@@ -223,7 +231,7 @@ def test_few_performances_give_the_heads_more_draws():
     assert head_draws(data(1, 5), TrainSettings(rocket_draws=12)) == 12  # as given, when more
     assert head_draws(data(1, 5), TrainSettings(rocket_draw_performances=0)) == 3  # off
     planned = plan_members(data(1, 5), FeatureSpec(("adc0",), fixed_s=3.0), TrainSettings())
-    assert (planned.rocket_members, planned.rocket_draws) == (1, 10)
+    assert (planned.rocket_members, planned.rocket_draws) == (2, 10)
     assert plan_members(data(1, 5), FeatureSpec(("adc0",), fixed_s=3.0), planned).rocket_draws == 10  # once
     cnns = plan_members(data(1, 5), FeatureSpec(("adc0",)), TrainSettings())  # takes alone: CNNs
     assert (cnns.members, cnns.rocket_members, cnns.rocket_draws) == (4, 0, 3)  # no head, nothing drawn for it

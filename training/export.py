@@ -21,9 +21,14 @@ from training.examples import longer_than_window
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
 ROCKET_THRESHOLD = 0.95
-"""For a model of random-convolution members alone (their heads trained without label smoothing,
+"""For a model of one random-convolution member alone (its head trained without label smoothing,
 ``TrainSettings.rocket_label_smoothing``): chosen on ActRecTut's validation parts
 (benchmarks/README.md)."""
+ROCKET_ENSEMBLE_THRESHOLD = 0.9
+"""For a model of two or more of them (their probabilities averaged: less sure than one, right or
+wrong; training.members.ROCKET_MEMBERS): on the same validation parts (18 runs) two members gave
+0.973 / 0.970 / 0.965 / 0.958 / 0.943 with 16 / 12 / 7 / 3 / 0 false positives at 0.85 / 0.875 /
+0.9 / 0.925 / 0.95, one member 0.947 with 7 at its 0.95: 0.9, the best with no more."""
 RECOMMENDED_POSTPROCESS = {"consensus": [2, 3], "release": 0.3, "refractory_s": 0.6,
                            "same_gesture_gap_durations": SAME_GESTURE_FRACTION}
 """Measured on benchmarks/bench_streams.py (several simulated users, held-out sessions); the
@@ -51,9 +56,12 @@ benchmarks/README.md) pooled F1 0.858 with the dip against 0.910-0.948 for pause
 
 
 def recommended_threshold(summary: dict) -> float:
-    """ROCKET_THRESHOLD when every member is a random-convolution member, else RECOMMENDED_THRESHOLD."""
-    kinds = {m.get("kind", "cnn") for m in summary.get("members", [])}
-    return ROCKET_THRESHOLD if kinds == {"rocket"} else RECOMMENDED_THRESHOLD
+    """ROCKET_THRESHOLD when the one member is a random-convolution member, ROCKET_ENSEMBLE_THRESHOLD
+    when every one of several is, else RECOMMENDED_THRESHOLD."""
+    kinds = [m.get("kind", "cnn") for m in summary.get("members", [])]
+    if not kinds or set(kinds) != {"rocket"}:
+        return RECOMMENDED_THRESHOLD
+    return ROCKET_THRESHOLD if len(kinds) == 1 else ROCKET_ENSEMBLE_THRESHOLD
 
 
 def export_model(model, labels, spec, x_train, summary, out: str, settings, title: str | None = None) -> list[str]:

@@ -30,7 +30,15 @@ from hmi.recognition.dataset import REST, UNLABELLED, GestureDataset, load_datas
 from hmi.recognition.features import FeatureSpec, default_spec, select_channels, spec_for_channels
 from training.augment import AugmentSettings, augment
 from training.examples import ROOM_S, label_durations, mixed_examples, null_examples, take_features
-from training.members import MEMBERS, SINGLE_TAKE_MEMBERS, ensemble_size, fit_cnn_members, head_draws, work_units
+from training.members import (
+    MEMBERS,
+    ROCKET_MEMBERS,
+    SINGLE_TAKE_MEMBERS,
+    ensemble_size,
+    fit_cnn_members,
+    head_draws,
+    work_units,
+)
 from training.model import Ensemble
 from training.outcome import ProgressLines, at_least_one, export_checked, few_takes_advice
 from training.rocket import fit_rocket_members
@@ -80,8 +88,8 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     :func:`training.members.head_draws`). Fixed windows (continuous data, at most
     ``settings.window_max_s``) of channels of unknown kind (no rate channels, so nothing
     integrated: raw counts, say) for a person whose gestures do not follow themselves within a
-    window: one random-convolution member alone (training/rocket.py) — on ActRecTut's
-    validation parts at 0.7 it was level with two CNNs at 3 takes (0.984 / 0.947 against 0.990 /
+    window: random-convolution members alone (training/rocket.py; two: ``ROCKET_MEMBERS``) — one
+    of them, on ActRecTut's validation parts at 0.7, was level with two CNNs at 3 takes (0.984 / 0.947 against 0.990 /
     0.936, persons 1 / 2, seeds 0 and 1) and ahead at 5 (0.993 / 0.972 against 0.990 / 0.946),
     trained in 4 s instead of 70-120 s; given the streams as streams, at 4-s windows, 0.990 /
     0.954 against 0.979 / 0.901 (seed 0). Everything else keeps CNNs (:func:`ensemble_size`):
@@ -94,7 +102,7 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     if settings.members is not None or settings.rocket_members is not None:
         settings = replace(settings, members=settings.members or 0, rocket_members=settings.rocket_members or 0)
     elif 0 < spec.fixed_s <= settings.window_max_s and not spec.integrate and not _repeats(data, spec, settings):
-        settings = replace(settings, members=0, rocket_members=1)
+        settings = replace(settings, members=0, rocket_members=ROCKET_MEMBERS)
     else:
         return replace(ensemble_size(data, settings), rocket_members=0)
     return replace(settings, rocket_draws=head_draws(data, settings)) if settings.rocket_members else settings
@@ -195,7 +203,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--members", type=at_least_one, default=None,
                         help=f"CNN members (default {MEMBERS}, {SINGLE_TAKE_MEMBERS} when a gesture has one take; "
-                        "for continuous data without repeats a random-convolution member instead)")
+                        "for continuous data without repeats random-convolution members instead)")
     parser.add_argument("--epochs", type=at_least_one, default=TrainSettings.max_epochs,
                         help=f"at most this many per member (default {TrainSettings.max_epochs})")
     parser.add_argument("--repeats", action=argparse.BooleanOptionalAction, default=None,

@@ -148,9 +148,9 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
             if hi - lo < 4:
                 lo, hi = 0, len(x)
     seg = x[lo:hi].copy()
-    for c in spec.centre:
-        i = names.index(c)
-        seg[:, i] -= seg[:, i].mean()
+    if spec.centre:
+        centred = [names.index(c) for c in spec.centre]
+        seg[:, centred] -= seg[:, centred].mean(axis=0)
     parts = [seg] + ([np.cumsum(seg[:, [names.index(c) for c in spec.integrate]], axis=0)
                       / spec.rate_hz] if spec.integrate else [])
     full = np.hstack(parts)
@@ -161,9 +161,14 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
 
 
 def _points(x: np.ndarray, n: int) -> np.ndarray:
-    """(samples, c) -> (c, n): each channel resampled linearly to ``n`` points."""
-    at, base = np.linspace(0, len(x) - 1, n), np.arange(len(x))
-    return np.stack([np.interp(at, base, x[:, i]) for i in range(x.shape[1])])
+    """(samples, c) -> (c, n): each channel resampled linearly to ``n`` points (np.interp's
+    arithmetic, every channel at once: a live window's features are most of its time)."""
+    if len(x) == n:
+        return np.ascontiguousarray(x.T)
+    at = np.linspace(0, len(x) - 1, n)
+    left = np.minimum(at.astype(np.intp), len(x) - 2)
+    share = (at - left)[:, None]
+    return (x[left] + (x[left + 1] - x[left]) * share).T
 
 
 def _fixed_length(x: np.ndarray, energy: np.ndarray, n: int) -> np.ndarray:
