@@ -59,7 +59,7 @@ def recommended_threshold(summary: dict) -> float:
     """ROCKET_THRESHOLD when the one member is a random-convolution member, ROCKET_ENSEMBLE_THRESHOLD
     when every one of several is, else RECOMMENDED_THRESHOLD."""
     kinds = [m.get("kind", "cnn") for m in summary.get("members", [])]
-    if not kinds or set(kinds) != {"rocket"}:
+    if set(kinds) != {"rocket"}:
         return RECOMMENDED_THRESHOLD
     return ROCKET_THRESHOLD if len(kinds) == 1 else ROCKET_ENSEMBLE_THRESHOLD
 
