@@ -9,11 +9,11 @@ import pytest
 import torch
 
 from training.model import Ensemble
-from training.rocket import KERNELS, RocketMember, fit_rocket_members
+from training.rocket import KERNELS, MergedMembers, RocketMember, fit_rocket_members
 
 SETTINGS = SimpleNamespace(members=0, max_epochs=1, rocket_members=1, rocket_draws=2, rocket_steps=100,
                            rocket_decay=0.01, rocket_biases=4, rocket_step=0.02, rocket_label_smoothing=0.0,
-                           rocket_spans=1, seed=3)
+                           seed=3)
 
 
 def test_kernels_are_minirockets_84_that_sum_to_zero():
@@ -30,41 +30,40 @@ def test_ppv_is_the_share_of_time_each_output_is_over_each_bias():
     with torch.no_grad():
         outs = [o.numpy() for o in net._outputs(torch.from_numpy(x))]
         got = net.ppv(torch.from_numpy(x)).numpy()
-    hard = np.concatenate([(o[:, :, None, :] > net.bias[i].numpy()[None]).mean(-1).reshape(len(x), -1)
+    hard = np.concatenate([(o[:, :, None, :] > net.level[i].numpy()[None]).mean(-1).reshape(len(x), -1)
                            for i, o in enumerate(outs)], axis=1)
     assert got.shape == (5, len(net.dilations) * 84 * 2)
     assert np.all((got >= 0) & (got <= 1))
     assert np.abs(got - hard).max() < 0.03  # a steep step: the hard share, but for a value at a bias
-    # a kernel sums to zero: an offset on every channel changes only the padded ends
+    # a kernel sums to zero: an offset on every channel changes only the padded ends (the outputs
+    # are in units of each kernel's step width, 1e-4 of their spread here: compared relatively)
     with torch.no_grad():
         shifted = net._outputs(torch.from_numpy(x + 5.0))[0].numpy()
     inner = slice(4 * net.dilations[0], 40 - 4 * net.dilations[0])
-    assert np.allclose(shifted[..., inner], outs[0][..., inner], atol=1e-4)
+    assert np.abs(shifted[..., inner] - outs[0][..., inner]).max() < 1e-5 * np.abs(outs[0]).max()
+    assert np.abs(shifted - outs[0]).max() > 1e-3 * np.abs(outs[0]).max()  # at the ends it does
 
 
-def test_ppv_over_spans_is_each_half_of_the_window_and_tells_where_a_kernel_fired():
-    rng = np.random.default_rng(0)
-    x = rng.normal(size=(4, 3, 40)).astype(np.float32)
-    whole = RocketMember(3, 2, np.zeros(3), np.ones(3), 40, np.random.default_rng(5), biases_per_kernel=2)
-    halves = RocketMember(3, 2, np.zeros(3), np.ones(3), 40, np.random.default_rng(5), biases_per_kernel=2, spans=2)
-    whole.fit_biases(x, np.random.default_rng(6))
-    halves.fit_biases(x, np.random.default_rng(6))  # the same kernels, channels and biases
+def test_a_kernels_dense_weights_are_its_taps_on_the_sum_of_its_channels():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(3, 5, 40)).astype(np.float32)
+    net = RocketMember(5, 2, np.zeros(5), np.ones(5), 40, rng, biases_per_kernel=2)
+    net.fit_biases(x, rng)
     with torch.no_grad():
-        one, two = whole.ppv(torch.from_numpy(x)).numpy(), halves.ppv(torch.from_numpy(x)).numpy()
-    assert two.shape == (4, 2 * one.shape[1])
-    per = 84 * 2  # a dilation's features: its first half's, then its second half's
-    for i in range(len(whole.dilations)):
-        first, second = two[:, 2 * i * per:(2 * i + 1) * per], two[:, (2 * i + 1) * per:(2 * i + 2) * per]
-        assert np.allclose((first + second) / 2, one[:, i * per:(i + 1) * per], atol=1e-6)
-    # the same burst early or late in the window: the whole window's shares hardly differ, the halves' do
-    t = np.arange(40)
-    early, late = (np.zeros((1, 3, 40), np.float32) for _ in range(2))
-    early[0, 0] = np.sin(t) * (np.abs(t - 10) < 6)
-    late[0, 0] = np.sin(t) * (np.abs(t - 29) < 6)
-    with torch.no_grad():
-        gap = {n: np.abs(net.ppv(torch.from_numpy(early)) - net.ppv(torch.from_numpy(late))).numpy().mean()
-               for n, net in ((1, whole), (2, halves))}
-    assert gap[2] > 5 * gap[1]  # on average over the features (the whole window's differ at its ends only)
+        outs = [o.numpy() for o in net._outputs(torch.from_numpy(x))]
+    counts = []
+    for i, d in enumerate(net.dilations):
+        weight = net.weights(i).numpy()  # (84, 5, 9): the kernel's taps / its width, on its channels
+        for k in (0, 41, 83):
+            used = np.flatnonzero(np.abs(weight[k]).sum(1) > 0)
+            counts.append(len(used))
+            width = KERNELS[k][0] / weight[k, used[0], 0]
+            assert np.allclose(weight[k, used] * width, KERNELS[k], atol=1e-5)  # one width for all its channels
+            summed = x[0, used].sum(0)
+            padded = np.pad(summed, 4 * d)
+            plain = np.array([sum(KERNELS[k][t] * padded[j + t * d] for t in range(9)) for j in range(40)])
+            assert np.allclose(outs[i][0, k] * width, plain, rtol=1e-4, atol=1e-3)
+    assert 1 <= min(counts) and max(counts) <= 5 and len(set(counts)) > 1  # a random few channels each
 
 
 def _shapes(rng, n):
@@ -114,7 +113,7 @@ def test_a_member_learns_new_examples_and_its_head_has_one_optimum():
     other, _ = _fit(torch_seed=12345)  # the same kernels, another start for the head
     assert torch.allclose(net.head.weight, other.head.weight, atol=2e-3)
     third, _ = _fit(seed_offset=1)  # another member: other channels and biases
-    assert not torch.equal(net.bias, third.bias)
+    assert not torch.equal(net.level, third.level)
 
 
 def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_asks_for_more():
@@ -142,10 +141,9 @@ def test_a_head_without_label_smoothing_is_surer_and_a_model_of_members_alone_as
         assert recommended_threshold({"members": members}) == RECOMMENDED_THRESHOLD  # CNNs keep 0.7
 
 
-@pytest.mark.parametrize("spans", [1, 2])
-def test_an_ensemble_with_a_member_exports_with_parity(tmp_path, spans):
+def test_an_ensemble_with_a_member_exports_with_parity(tmp_path):
     ort = pytest.importorskip("onnxruntime")
-    net, _ = _fit(rocket_spans=spans)
+    net, _ = _fit()
     model = Ensemble([net]).eval()
     x, _ = _shapes(np.random.default_rng(9), 30)
     path = str(tmp_path / "m.onnx")
@@ -157,6 +155,30 @@ def test_an_ensemble_with_a_member_exports_with_parity(tmp_path, spans):
         want = model(torch.from_numpy(x)).numpy()
     assert np.abs(got - want).max() < 1e-4
     assert np.allclose(got.sum(1), 1.0, atol=1e-5)
+
+
+def test_members_merged_for_export_give_the_ensembles_probabilities(tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    nets = [_fit(seed_offset=k)[0] for k in range(3)]  # each its own channels, biases and head
+    x, _ = _shapes(np.random.default_rng(9), 30)
+    for members in (nets[:2], nets):
+        model = Ensemble(members).eval()
+        graph = MergedMembers.of(model)
+        with torch.no_grad():
+            want, got = model(torch.from_numpy(x)).numpy(), graph(torch.from_numpy(x)).numpy()
+        assert np.abs(got - want).max() < 1e-5
+        assert np.abs(want - Ensemble(members[:1])(torch.from_numpy(x)).detach().numpy()).max() > 1e-3  # all count
+        path = str(tmp_path / f"m{len(members)}.onnx")
+        torch.onnx.export(graph, torch.from_numpy(x[:1]), path, input_names=["features"],
+                          output_names=["probabilities"], dynamic_axes={"features": {0: "n"}}, opset_version=17,
+                          dynamo=False, do_constant_folding=False)  # as training.export writes it
+        onnx_got = ort.InferenceSession(path, providers=["CPUExecutionProvider"]).run(None, {"features": x})[0]
+        assert np.abs(onnx_got - want).max() < 1e-4
+    from training.model import GestureCNN
+
+    cnn = GestureCNN(2, 3, np.zeros(2), np.ones(2)).eval()
+    assert MergedMembers.of(Ensemble([nets[0], cnn])) is None  # a CNN among them: the ensemble itself
+    assert MergedMembers.of(cnn) is None and MergedMembers.of(Ensemble([])) is None
 
 
 def test_the_plan_gives_continuous_raw_data_without_repeats_the_member_and_keeps_cnns_elsewhere():

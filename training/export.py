@@ -17,6 +17,7 @@ from hmi.files import atomic_write
 from hmi.recognition.onnx_model import FORMAT, VERSION
 from hmi.recognition.postprocess import SAME_GESTURE_FRACTION
 from training.examples import longer_than_window
+from training.rocket import MergedMembers
 
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
@@ -90,9 +91,12 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
     os.close(fd)
     try:
         dummy = torch.from_numpy(x_train[:1])
-        torch.onnx.export(model, dummy, tmp, input_names=["features"], output_names=["probabilities"],
+        merged = MergedMembers.of(model)  # checked against the model itself below
+        torch.onnx.export(merged or model, dummy, tmp, input_names=["features"], output_names=["probabilities"],
                           dynamic_axes={"features": {0: "n"}, "probabilities": {0: "n"}},
-                          opset_version=17, dynamo=False)
+                          opset_version=17, dynamo=False, do_constant_folding=merged is None)
+        # merged: its kernels' dense weights stay products of small factors in the file (a third of
+        # the size); onnxruntime folds them when it loads the model
         proto = onnx.load(tmp)
         entry = proto.metadata_props.add()
         entry.key, entry.value = "wisp_hmi", json.dumps(contract)

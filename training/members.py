@@ -21,10 +21,9 @@ ROCKET_MEMBERS = 2
 probabilities averaged (each with its own kernels' channels, biases and draws: a bagged pair is
 less often sure of a wrong window than one member). Chosen on ActRecTut's validation parts (both
 people, 1 / 2 / 3 takes, seeds 0-2, 18 runs; training.export.ROCKET_ENSEMBLE_THRESHOLD): one member 0.947
-with 7 false positives at its 0.95, two 0.965 with 7 at 0.9 (0.958 with 3 at 0.925); at 1 and 2
-takes (12 runs) three gave 0.965 with 6 at 0.85 against two's 0.954 with 4 at 0.9 and one's 0.933
-with 4 — but a member is about 0.26 ms of a window's time on one thread, and three would leave
-the 1-ms budget little room for the features."""
+with 7 false positives at its 0.95, two 0.965 with 7 at 0.9 (0.958 with 3 at 0.925), three 0.969
+with 4 at 0.875 — but three take 29.3 s to train the budget case (11 gestures x 5 takes, two
+threads) and 0.91 ms a window, at the edge of both budgets (benchmarks/README.md)."""
 
 
 def ensemble_size(data, settings):

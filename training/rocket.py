@@ -24,6 +24,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from training.model import Ensemble
+
 TAPS = 9
 KERNELS = np.array([[2.0 if i in c else -1.0 for i in range(TAPS)] for c in combinations(range(TAPS), 3)],
                    dtype=np.float32)  # (84, 9)
@@ -33,76 +35,72 @@ STD_FLOOR = 0.05
 
 
 class RocketMember(nn.Module):
-    """(n, C, L) raw features -> (n, K) logits."""
+    """(n, C, L) raw features -> (n, K) logits.
+
+    A kernel's channel sum and its taps are one dense convolution per dilation (its weights the
+    kernel's taps on each of its channels, 0 on the others): the same outputs as summing the
+    channels first and convolving the sum, in one matrix product, where the sum's grouped
+    convolution of 84 groups was onnxruntime's slowest step. Once the biases are fitted, each
+    kernel's taps and biases are divided by its step's width, so a window's shares are
+    sigmoid(output - level)."""
 
     def __init__(self, n_features: int, n_labels: int, mean, std, length: int, rng: np.random.Generator,
-                 biases_per_kernel: int = 4, step: float = 0.02, spans: int = 1):
+                 biases_per_kernel: int = 4, step: float = 0.02):
         super().__init__()
-        self.spans = spans
-        self.edges = [int(v) for v in np.linspace(0, length, spans + 1).round()]
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).view(1, -1, 1))
         self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).view(1, -1, 1))
         top = max(1.0, (length - 1) / (TAPS - 1))
         self.dilations = sorted({int(d) for d in np.floor(2 ** np.linspace(0, np.log2(top), 6))})
-        self.mix = nn.ModuleList()
-        self.taps = nn.ModuleList()
+        self.padding = [d * (TAPS - 1) // 2 for d in self.dilations]
         most = min(n_features, 9)
-        for d in self.dilations:
-            mix = nn.Conv1d(n_features, len(KERNELS), 1, bias=False)
-            w = np.zeros((len(KERNELS), n_features, 1), dtype=np.float32)
+        chosen = np.zeros((len(self.dilations), len(KERNELS), n_features), dtype=np.float32)
+        for i in range(len(self.dilations)):
             for k in range(len(KERNELS)):
                 count = int(np.floor(2 ** rng.uniform(0, np.log2(most + 1))))
-                w[k, rng.choice(n_features, min(count, n_features), replace=False), 0] = 1.0
-            mix.weight.data = torch.from_numpy(w)
-            taps = nn.Conv1d(len(KERNELS), len(KERNELS), TAPS, dilation=d, padding=d * (TAPS - 1) // 2,
-                             groups=len(KERNELS), bias=False)
-            taps.weight.data = torch.from_numpy(KERNELS[:, None, :].copy())
-            self.mix.append(mix)
-            self.taps.append(taps)
-        for p in self.parameters():
-            p.requires_grad_(False)
+                chosen[i, k, rng.choice(n_features, min(count, n_features), replace=False)] = 1.0
+        self.register_buffer("chosen", torch.from_numpy(chosen))  # (dilations, 84, C): a kernel's channels
+        self.register_buffer("taps", torch.from_numpy(np.tile(KERNELS, (len(self.dilations), 1, 1))))  # / width
         self.step = step
-        n_ppv = len(self.dilations) * len(KERNELS) * biases_per_kernel * spans
-        self.register_buffer("bias", torch.zeros(len(self.dilations), len(KERNELS), biases_per_kernel, 1))
-        self.register_buffer("scale", torch.ones(len(self.dilations), len(KERNELS), 1, 1))
+        n_ppv = len(self.dilations) * len(KERNELS) * biases_per_kernel
+        self.register_buffer("level", torch.zeros(len(self.dilations), len(KERNELS), biases_per_kernel, 1))
         self.register_buffer("ppv_mean", torch.zeros(1, n_ppv))
         self.register_buffer("ppv_std", torch.ones(1, n_ppv))
         self.head = nn.Linear(n_ppv, n_labels)
 
+    def weights(self, i: int) -> torch.Tensor:
+        """Dilation ``i``'s dense weights (84, C, 9): each kernel's taps on each of its channels
+        (a product of two small buffers: the file keeps them, onnxruntime folds it once)."""
+        return self.chosen[i].unsqueeze(2) * self.taps[i].unsqueeze(1)
+
     def _outputs(self, x: torch.Tensor):
         x = (x - self.mean) / self.std
-        return [taps(mix(x)) for mix, taps in zip(self.mix, self.taps)]  # each (n, 84, L)
+        return [F.conv1d(x, self.weights(i), dilation=d, padding=p)  # each (n, 84, L)
+                for i, (d, p) in enumerate(zip(self.dilations, self.padding))]
 
     def fit_biases(self, x: np.ndarray, rng: np.random.Generator) -> None:
         """Each kernel's biases: quantiles (a golden-ratio sequence of levels) of its output on a
-        random training example; its step's width from the spread of its outputs."""
+        random training example; its step's width from the spread of its outputs (both then in
+        units of that width: the kernel's weights divided by it)."""
         with torch.no_grad():
             outs = self._outputs(torch.from_numpy(x))
-        levels = (np.arange(1, self.bias.numel() + 1) * GOLDEN) % 1
-        levels = levels.reshape(self.bias.shape[:3])
-        bias = np.zeros(self.bias.shape, dtype=np.float32)
-        scale = np.zeros(self.scale.shape, dtype=np.float32)
+        levels = (np.arange(1, self.level.numel() + 1) * GOLDEN) % 1
+        levels = levels.reshape(self.level.shape[:3])
+        level = np.zeros(self.level.shape, dtype=np.float32)
         for i, out in enumerate(outs):
             out = out.numpy()
             for k in range(out.shape[1]):
                 example = out[rng.integers(len(out)), k]
-                bias[i, k, :, 0] = np.quantile(example, 0.1 + 0.8 * levels[i, k])
-                scale[i, k] = self.step * (out[:, k].std() + 1e-6)
-        self.bias.copy_(torch.from_numpy(bias))
-        self.scale.copy_(torch.from_numpy(scale))
+                width = self.step * (out[:, k].std() + 1e-6)
+                level[i, k, :, 0] = np.quantile(example, 0.1 + 0.8 * levels[i, k]) / width
+                self.taps[i, k] /= width
+        self.level.copy_(torch.from_numpy(level))
 
     def ppv(self, x: torch.Tensor) -> torch.Tensor:
-        """(n, C, L) -> (n, n_ppv): the share of time each kernel's output is over each bias, in
-        each of ``spans`` equal spans of the window (MiniRocket's PPV is the whole window's: blind
-        to where in it a kernel fired)."""
-        parts = []
-        for i, out in enumerate(self._outputs(x)):
-            over = torch.sigmoid((out.unsqueeze(2) - self.bias[i]) / self.scale[i])  # (n, 84, q, L)
-            if self.spans == 1:
-                parts.append(over.mean(-1).flatten(1))
-                continue
-            parts += [over[..., a:b].mean(-1).flatten(1) for a, b in zip(self.edges[:-1], self.edges[1:])]
-        return torch.cat(parts, dim=1)
+        """(n, C, L) -> (n, n_ppv): the share of the window each kernel's output is over each bias.
+        (Each half's shares, where in the window a kernel fired, were tried and not kept:
+        benchmarks/README.md.)"""
+        return torch.cat([torch.sigmoid(out.unsqueeze(2) - self.level[i]).mean(-1).flatten(1)  # (n, 84 * q)
+                          for i, out in enumerate(self._outputs(x))], dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head((self.ppv(x) - self.ppv_mean) / self.ppv_std)
@@ -118,7 +116,7 @@ def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
         torch.manual_seed(settings.seed * 1000 + seed)
         rng = np.random.default_rng([settings.seed, seed])
         net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng,
-                           settings.rocket_biases, settings.rocket_step, settings.rocket_spans)
+                           settings.rocket_biases, settings.rocket_step)
         net.fit_biases(x, rng)
         examples = [draw(rng) for _ in range(settings.rocket_draws)]
         xe = torch.from_numpy(np.concatenate([e[0] for e in examples]))
@@ -155,3 +153,49 @@ def _fit_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, settings) -
     opt.step(objective)
     with torch.no_grad():
         return float(F.cross_entropy(head(feats), y, label_smoothing=settings.rocket_label_smoothing))
+
+
+class MergedMembers(nn.Module):
+    """Random-convolution members as one graph, for export: each dilation's kernels of all members
+    one convolution, their heads one batched product (each head with its features'
+    standardisation folded in), the softmax per member, then the mean: the ensemble's
+    probabilities (training.model.Ensemble) in fewer, larger steps. ActRecTut's person 2 at one
+    take, two members, one thread: 0.54 ms a window as the ensemble was exported before, 0.41
+    with the dense convolutions, 0.37 merged (the best of 15 x 300 runs; benchmarks/README.md)."""
+
+    def __init__(self, members: list[RocketMember]):
+        super().__init__()
+        first = members[0]
+        self.n_members, self.dilations, self.padding = len(members), first.dilations, first.padding
+        self.per = len(KERNELS) * first.level.shape[2]  # a member's features of one dilation
+        self.register_buffer("mean", first.mean.clone())
+        self.register_buffer("std", first.std.clone())
+        self.register_buffer("chosen", torch.cat([m.chosen for m in members], dim=1))  # (dilations, M*84, C)
+        self.register_buffer("taps", torch.cat([m.taps for m in members], dim=1))
+        self.register_buffer("level", torch.cat([m.level for m in members], dim=1))
+        weight = torch.stack([m.head.weight / m.ppv_std for m in members])  # (M, K, features)
+        self.register_buffer("head_weight", weight.transpose(1, 2).contiguous())  # (M, features, K)
+        self.register_buffer("head_bias", torch.stack([m.head.bias - (m.head.weight / m.ppv_std * m.ppv_mean).sum(1)
+                                                       for m in members]))  # (M, K)
+
+    @classmethod
+    def of(cls, model) -> "MergedMembers | None":
+        """The merged graph of ``model`` when it is an ensemble of random-convolution members alone,
+        with the same input normalisation; else None."""
+        members = list(getattr(model, "members", []))
+        if (type(model) is not Ensemble or not members
+                or not all(isinstance(m, RocketMember) for m in members)
+                or any(not torch.equal(m.mean, members[0].mean) or not torch.equal(m.std, members[0].std)
+                       or m.dilations != members[0].dilations for m in members)):
+            return None
+        return cls(members).eval()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = (x - self.mean) / self.std
+        feats = []
+        for i, (d, p) in enumerate(zip(self.dilations, self.padding)):
+            out = F.conv1d(x, self.chosen[i].unsqueeze(2) * self.taps[i].unsqueeze(1), dilation=d, padding=p)
+            share = torch.sigmoid(out.unsqueeze(2) - self.level[i]).mean(-1)  # (n, M*84, q)
+            feats.append(share.reshape(-1, self.n_members, self.per))  # each member's, as its own order
+        logits = torch.matmul(torch.cat(feats, dim=2).unsqueeze(2), self.head_weight).squeeze(2) + self.head_bias
+        return F.softmax(logits, dim=-1).mean(1)

@@ -81,12 +81,6 @@ class TrainSettings:
     rocket_label_smoothing: float = 0.0
     """Their heads' label smoothing (the CNNs': ``label_smoothing``). Its own, as the member's
     probabilities have their own scale: see training.export.ROCKET_THRESHOLD."""
-    rocket_spans: int = 1
-    """Each kernel's PPV pooled over this many equal spans of the window (2: its first and second
-    half) instead of the whole: where in the window a kernel fired. Tried on ActRecTut and not
-    kept (benchmarks/README.md): on the validation parts 2 spans moved the curve of F1 against
-    false positives a little (0.949 at 0.975 with 4, against the whole window's 0.947 at 0.95 with
-    7), but on the report parts person 2 fell at one and two takes (0.813 -> 0.751, 0.903 -> 0.881)."""
     rocket_step: float = 0.02
     """The PPV step's width, relative to a kernel's spread of outputs."""
     self_train: bool = False
