@@ -160,7 +160,7 @@ class MergedMembers(nn.Module):
     one convolution, their heads one batched product (each head with its features'
     standardisation folded in), the softmax per member, then the mean: the ensemble's
     probabilities (training.model.Ensemble) in fewer, larger steps. ActRecTut's person 2 at one
-    take, two members, one thread: 0.54 ms a window as the ensemble was exported before, 0.41
+    take, two members, one thread: 0.51-0.54 ms a window as the ensemble was exported before, 0.41
     with the dense convolutions, 0.37 merged (the best of 15 x 300 runs; benchmarks/README.md)."""
 
     def __init__(self, members: list[RocketMember]):
