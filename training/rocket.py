@@ -34,6 +34,22 @@ STD_FLOOR = 0.05
 """A PPV feature that hardly varied in training is not let to dominate the head live."""
 
 
+def dense(chosen: torch.Tensor, taps: torch.Tensor) -> torch.Tensor:
+    """(kernels, C) channels chosen and (kernels, 9) taps -> (kernels, C, 9) dense weights: each
+    kernel's taps on each of its channels (a product of two small buffers: the file keeps them,
+    onnxruntime folds it once)."""
+    return chosen.unsqueeze(2) * taps.unsqueeze(1)
+
+
+def shares(x: torch.Tensor, chosen: torch.Tensor, taps: torch.Tensor, level: torch.Tensor, dilation: int,
+           padding: int) -> torch.Tensor:
+    """One dilation's PPV: (n, C, L) normalised input -> (n, kernels, biases), the share of the
+    window each kernel's output (its ``taps`` on its ``chosen`` channels, one dense convolution)
+    is over each of its ``level``s."""
+    out = F.conv1d(x, dense(chosen, taps), dilation=dilation, padding=padding)
+    return torch.sigmoid(out.unsqueeze(2) - level).mean(-1)
+
+
 class RocketMember(nn.Module):
     """(n, C, L) raw features -> (n, K) logits.
 
@@ -68,9 +84,8 @@ class RocketMember(nn.Module):
         self.head = nn.Linear(n_ppv, n_labels)
 
     def weights(self, i: int) -> torch.Tensor:
-        """Dilation ``i``'s dense weights (84, C, 9): each kernel's taps on each of its channels
-        (a product of two small buffers: the file keeps them, onnxruntime folds it once)."""
-        return self.chosen[i].unsqueeze(2) * self.taps[i].unsqueeze(1)
+        """Dilation ``i``'s dense weights (84, C, 9) (:func:`dense`)."""
+        return dense(self.chosen[i], self.taps[i])
 
     def _outputs(self, x: torch.Tensor):
         x = (x - self.mean) / self.std
@@ -99,8 +114,9 @@ class RocketMember(nn.Module):
         """(n, C, L) -> (n, n_ppv): the share of the window each kernel's output is over each bias.
         (Each half's shares, where in the window a kernel fired, were tried and not kept:
         benchmarks/README.md.)"""
-        return torch.cat([torch.sigmoid(out.unsqueeze(2) - self.level[i]).mean(-1).flatten(1)  # (n, 84 * q)
-                          for i, out in enumerate(self._outputs(x))], dim=1)
+        x = (x - self.mean) / self.std
+        return torch.cat([shares(x, self.chosen[i], self.taps[i], self.level[i], d, p).flatten(1)  # (n, 84 * q)
+                          for i, (d, p) in enumerate(zip(self.dilations, self.padding))], dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head((self.ppv(x) - self.ppv_mean) / self.ppv_std)
@@ -194,8 +210,7 @@ class MergedMembers(nn.Module):
         x = (x - self.mean) / self.std
         feats = []
         for i, (d, p) in enumerate(zip(self.dilations, self.padding)):
-            out = F.conv1d(x, self.chosen[i].unsqueeze(2) * self.taps[i].unsqueeze(1), dilation=d, padding=p)
-            share = torch.sigmoid(out.unsqueeze(2) - self.level[i]).mean(-1)  # (n, M*84, q)
+            share = shares(x, self.chosen[i], self.taps[i], self.level[i], d, p)  # (n, M*84, q)
             feats.append(share.reshape(-1, self.n_members, self.per))  # each member's, as its own order
         logits = torch.matmul(torch.cat(feats, dim=2).unsqueeze(2), self.head_weight).squeeze(2) + self.head_bias
         return F.softmax(logits, dim=-1).mean(1)
