@@ -79,6 +79,46 @@ def test_the_blend_gives_a_templates_gesture_its_share_and_rest_only_the_cnns():
         assert blend(scaled).numpy()[0, 0] == pytest.approx(out[0, 0], abs=1e-4)
 
 
+def test_the_whole_windows_random_convolution_members_take_their_share_of_it_and_none_of_rest():
+    rng = np.random.default_rng(2)
+    whole = rng.normal(size=(2, 3, 64)).astype(np.float32)
+    cnn, rockets = [0.1, 0.5, 0.4], _Fixed([0.2, 0.8, 0.0])
+    rockets.n_members = 2
+    blend = TemplateBlend(_Fixed(cnn), 1, whole, [0, 1], 3, weight=0.5, tau=0.2, rockets=rockets,
+                          rocket_share=0.5).eval()
+    x = torch.from_numpy(np.concatenate([np.zeros((2, 1, 64), np.float32), whole], axis=1))
+    with torch.no_grad():
+        out = blend(x).numpy()
+    # half the CNN's; of the whole window's half, half the templates' (each window its own) and half the members'
+    assert out[0] == pytest.approx([0.5 * 0.1 + 0.25 * 1.0 + 0.25 * 0.2, 0.5 * 0.5 + 0.25 * 0.8, 0.5 * 0.4], abs=1e-4)
+    assert out[1] == pytest.approx([0.5 * 0.1 + 0.25 * 0.2, 0.5 * 0.5 + 0.25 + 0.25 * 0.8, 0.5 * 0.4], abs=1e-4)
+    assert blend.card["rocket_members"] == 2 and blend.card["rocket_share"] == 0.5
+
+
+def test_whole_window_members_are_fitted_on_the_takes_alone_and_leave_rest_to_the_cnn():
+    from training.rocket import MergedMembers
+    from training.templates import whole_rockets
+    from training.train import TrainSettings
+
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1, 64, dtype=np.float32)
+    # three gestures told apart by their tempo alone (what trimming and stretching a take hides)
+    whole = np.stack([np.stack([np.sin(2 * np.pi * f * t + rng.uniform(0, 6)) + rng.normal(0, 0.1, 64),
+                                rng.normal(0, 0.1, 64)]) for f in (2, 5, 9) for _ in range(3)]).astype(np.float32)
+    y = np.repeat([0, 1, 2], 3)
+    labels = ["fast", "medium", "slow", "rest"]
+    settings = TrainSettings(seed=0, threads=1)
+    rockets = whole_rockets(whole, y, labels, settings)
+    assert isinstance(rockets, MergedMembers) and rockets.n_members == settings.whole_rockets == 2
+    fresh = np.stack([np.stack([np.sin(2 * np.pi * f * t + 1.0) + rng.normal(0, 0.1, 64), rng.normal(0, 0.1, 64)])
+                      for f in (2, 5, 9)]).astype(np.float32)
+    with torch.no_grad():
+        p = rockets(torch.from_numpy(fresh)).numpy()
+    assert list(p.argmax(1)) == [0, 1, 2] and p[:, 3].max() < 0.05  # never trained on rest: none of it
+    assert whole_rockets(whole, y, labels, TrainSettings(whole_rockets=0)) is None
+    assert whole_rockets(whole[:3], y[:3], labels, settings) is None  # one gesture: nothing to tell apart
+
+
 def _takes(rng, label, shape, n):
     """Isolated takes: a 2-s movement on the gyro (gaussian bumps of the given signs), 50 Hz."""
     t = np.arange(0, 2.0, 0.02)
@@ -111,11 +151,14 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     assert spec.whole and spec.fixed_s == 0  # isolated takes: trimmed windows, the whole beside
     assert spec.feature_names[-6:] == tuple(f"whole({c})" for c in spec.channels)
     assert isinstance(model, TemplateBlend) and model.templates.shape == (9, 6, TEMPLATE_POINTS)  # 3 a gesture
+    assert model.rockets is not None and model.rockets.n_members == 2 and model.rocket_share == 0.5
     out = tmp_path / "m.onnx"
     export_model(model, labels, spec, x, summary, str(out), settings)
     gm = GestureModel(str(out))
     assert gm.spec.whole and gm.contract["templates"]["count"] == 9 and gm.contract["templates"]["per_gesture"] == 3
+    assert gm.contract["templates"]["rocket_members"] == 2
     assert "blended with 9 of the takes as templates" in (tmp_path / "m.md").read_text()
+    assert "and 2 random-convolution members on the whole window (0.5 of its share)" in (tmp_path / "m.md").read_text()
     # the runtime's features of a take are what training saw; the exported model scores new takes
     take = train[5].recording
     assert np.allclose(window_features(take.x[:, [CHANNELS.index(c) for c in spec.channels]], gm.spec), x[5])

@@ -92,11 +92,12 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
     try:
         dummy = torch.from_numpy(x_train[:1])
         merged = MergedMembers.of(model)  # checked against the model itself below
+        folded = merged is None and not any(isinstance(m, MergedMembers) for m in model.modules())
         torch.onnx.export(merged or model, dummy, tmp, input_names=["features"], output_names=["probabilities"],
                           dynamic_axes={"features": {0: "n"}, "probabilities": {0: "n"}},
-                          opset_version=17, dynamo=False, do_constant_folding=merged is None)
-        # merged: its kernels' dense weights stay products of small factors in the file (a third of
-        # the size); onnxruntime folds them when it loads the model
+                          opset_version=17, dynamo=False, do_constant_folding=folded)
+        # random-convolution members: their kernels' dense weights stay products of small factors in
+        # the file (a third of the size); onnxruntime folds them when it loads the model
         proto = onnx.load(tmp)
         entry = proto.metadata_props.add()
         entry.key, entry.value = "wisp_hmi", json.dumps(contract)
@@ -146,9 +147,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         *_self_training(t.get("self_training")),
         f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
-        *([f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
-           f"gesture, matched by time warping at {m['points']} points): {m['weight']:g} of the "
-           "probabilities, for the gestures only"] if (m := contract.get("templates")) else []),
+        *_templates(contract.get("templates")),
         f"- recommended thresholds: {contract['thresholds']}; post-processing "
         f"{contract['postprocess']}",
         f"- parity torch vs onnxruntime: {parity:.1e}",
@@ -177,6 +176,16 @@ def _self_training(said: dict | None) -> list[str]:
 
     return [f"- self-trained: {described(said)}, and trained again with them (DATASET/unlabelled/; counted "
             "among the takes above)"]
+
+
+def _templates(m: dict | None) -> list[str]:
+    if not m:
+        return []
+    rockets = (f" and {m['rocket_members']} random-convolution members on the whole window "
+               f"({m['rocket_share']:g} of its share)" if m.get("rocket_members") else "")
+    return [f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
+            f"gesture, matched by time warping at {m['points']} points){rockets}: {m['weight']:g} of the "
+            "probabilities, for the gestures only"]
 
 
 def _members(history: list[dict]) -> str:

@@ -59,6 +59,12 @@ class TrainSettings:
     """Their softmax temperature, over each gesture's nearest distance relative to the nearest."""
     templates_per_gesture: int = 3
     """The first this-many takes of each gesture are its templates (3 of 5 were as good as 5)."""
+    whole_rockets: int = 2
+    """Takes alone: random-convolution members on the whole window beside the templates (training/templates.py)."""
+    whole_rocket_examples: int = 256
+    """Their heads' examples: the takes augmented to at least this many (0: the takes as they are)."""
+    whole_rocket_share: float = 0.5
+    """Their share of the whole window's say (``template_weight``), the templates' the rest."""
     batch_size: int = 128
     """Examples per optimiser step."""
     rocket_members: int | None = None

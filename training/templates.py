@@ -10,9 +10,17 @@ with weight 0.5 and the recommended threshold of 0.7 they can never make a detec
 gesture needs 0.4 from the CNN as well. Chosen on the digits' validation parts, checked on the
 earable's (benchmarks/README.md); letting the CNN's rest probability shrink the templates' share
 instead made them silent on just the takes where the CNN was unsure (earable session 5, 3 takes:
-0.980, the CNN's own figure, against 0.996)."""
+0.980, the CNN's own figure, against 0.996).
+
+Beside the templates, random-convolution members (training/rocket.py) on the same whole-window
+channels take ``whole_rocket_share`` of the whole window's say (:func:`whole_rockets`): the take's
+tempo and length, which trimming and stretching hide, are what tells walking from running
+(BasicMotions). They too are fitted on gestures alone, so the whole window still gives at most
+``weight``."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -21,6 +29,8 @@ import torch.nn.functional as F
 
 from hmi.recognition.dataset import REST
 from hmi.recognition.features import TEMPLATE_POINTS
+from training.augment import AugmentSettings, augment
+from training.rocket import MergedMembers, fit_rocket_members
 
 FAR = 1e30
 """Stands for 'no path' in the warping table and 'no template' for a class (finite, so no
@@ -99,9 +109,11 @@ class TemplateBlend(nn.Module):
     the spec's length (features.py); here z-normalised and resampled to TEMPLATE_POINTS."""
 
     def __init__(self, ensemble: nn.Module, n_cnn: int, whole: np.ndarray, template_labels: list[int],
-                 n_labels: int, weight: float, tau: float):
+                 n_labels: int, weight: float, tau: float, rockets: nn.Module | None = None,
+                 rocket_share: float = 0.0):
         super().__init__()
         self.ensemble, self.n_cnn, self.weight, self.tau = ensemble, n_cnn, weight, tau
+        self.rockets, self.rocket_share = rockets, rocket_share if rockets is not None else 0.0
         self.register_buffer("to_points", torch.from_numpy(resampling_matrix(whole.shape[-1], TEMPLATE_POINTS)))
         self.register_buffer("templates", self._points(torch.from_numpy(whole)))
         mask = np.full((len(template_labels), n_labels), FAR, dtype=np.float32)
@@ -111,7 +123,8 @@ class TemplateBlend(nn.Module):
         self.warping = list(tables)
         for name, table in tables.items():
             self.register_buffer(f"warping_{name}", torch.from_numpy(table))
-        self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau}
+        self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau,
+                     "rocket_members": getattr(rockets, "n_members", 0), "rocket_share": self.rocket_share}
 
     @property
     def members(self):
@@ -129,8 +142,16 @@ class TemplateBlend(nn.Module):
         relative = (nearest + 1e-6) / (nearest.amin(1, keepdim=True) + 1e-6)
         return F.softmax(-(relative - 1.0) / self.tau, dim=1)
 
+    def whole_probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """(n, K): the whole window's say — the templates', and, with ``rockets``, ``rocket_share``
+        of it theirs (random-convolution members on the whole-window channels)."""
+        p = self.template_probabilities(x)
+        if self.rockets is None:
+            return p
+        return (1.0 - self.rocket_share) * p + self.rocket_share * self.rockets(x[:, self.n_cnn:])
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (1.0 - self.weight) * self.ensemble(x[:, :self.n_cnn]) + self.weight * self.template_probabilities(x)
+        return (1.0 - self.weight) * self.ensemble(x[:, :self.n_cnn]) + self.weight * self.whole_probabilities(x)
 
 
 def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int, n_cnn: int,
@@ -142,7 +163,32 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
         if y[i] != rest and count.get(y[i], 0) < settings.templates_per_gesture:
             count[y[i]] = count.get(y[i], 0) + 1
             picked.append(i)
+    gestures = [i for i in range(n_takes) if y[i] != rest]
+    rockets = whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
     blend = TemplateBlend(model, n_cnn, x[picked, n_cnn:], [int(y[i]) for i in picked], len(labels),
-                          settings.template_weight, settings.template_tau).eval()
+                          settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share).eval()
     blend.card["per_gesture"] = settings.templates_per_gesture
     return blend
+
+
+def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> MergedMembers | None:
+    """``settings.whole_rockets`` random-convolution members (training/rocket.py) on the takes'
+    whole-window channels, as one graph; None for none. Each gesture's takes as they are, no rest
+    (like the templates, they say which gesture a movement is, not whether it is one), so each
+    head is fitted on the takes alone."""
+    if settings.whole_rockets <= 0 or len(set(y.tolist())) < 2:
+        return None
+    mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
+    own = replace(settings, members=(settings.members or 0) + (settings.rocket_members or 0),  # seeds of their own
+                  rocket_members=settings.whole_rockets, rocket_draws=1)
+    copies = int(np.ceil(settings.whole_rocket_examples / len(whole))) if settings.whole_rocket_examples else 0
+    names = tuple(f"c{i}" for i in range(whole.shape[1]))
+
+    def draw(rng):
+        if not copies:
+            return whole, y
+        more = augment(np.repeat(whole, copies, 0), names, std, rng, AugmentSettings(), [])
+        return np.concatenate([whole, more]), np.concatenate([y, np.repeat(y, copies)])
+
+    members, _ = fit_rocket_members(whole, y, labels, mean, std, draw, own)
+    return MergedMembers(members).eval()

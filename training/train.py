@@ -96,7 +96,8 @@ def plan_members(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     repeats, where the member was behind (the earable streams, 2 takes: 0.767 against 0.843);
     rate channels (ActRecTut with its channels named as rates, at 3-s windows: 0.983 / 0.853; a
     simulated user's new session, simulated: 16 of 42 gestures found against 41); takes alone
-    (with their templates; on the digits' validation parts, seeds 0-2, the member beside the two
+    (with their templates and, on the whole window, members of their own: training.templates.whole_rockets;
+    on the trimmed windows, on the digits' validation parts, seeds 0-2, the member beside the two
     CNNs or instead of them gave 0.958 / 0.962 against 0.950 at 5 takes and 0.964 / 0.969 against
     0.963 at 2, at 1.1-2.1 ms a window). Either count given makes the other 0 unless given too."""
     if settings.members is not None or settings.rocket_members is not None:
