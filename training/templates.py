@@ -173,16 +173,16 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
 
 def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> MergedMembers | None:
     """``settings.whole_rockets`` random-convolution members (training/rocket.py) on the takes'
-    whole-window channels, as one graph; None for none. Each gesture's takes as they are, no rest
-    (like the templates, they say which gesture a movement is, not whether it is one), so each
-    head is fitted on the takes alone."""
+    whole-window channels, as one graph; None for none. Each head is fitted on the gestures' takes
+    and their augmented copies (at least ``settings.whole_rocket_examples`` in all), never on rest:
+    like the templates, they say which gesture a movement is, not whether it is one."""
     if settings.whole_rockets <= 0 or len(set(y.tolist())) < 2:
         return None
     mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
     own = replace(settings, members=(settings.members or 0) + (settings.rocket_members or 0),  # seeds of their own
                   rocket_members=settings.whole_rockets, rocket_draws=1)
     copies = int(np.ceil(settings.whole_rocket_examples / len(whole))) if settings.whole_rocket_examples else 0
-    names = tuple(f"c{i}" for i in range(whole.shape[1]))
+    names = tuple(f"c{i}" for i in range(whole.shape[1]))  # unnamed: no x/y/z axes, so no rotation (as chosen)
 
     def draw(rng):
         if not copies:
