@@ -166,7 +166,8 @@ def test_runtime_refuses_mismatches(model_path, tmp_path, capsys):
                               [helper.make_tensor_value_info("x", TensorProto.FLOAT, [None, 9, 64])],
                               [helper.make_tensor_value_info("y", TensorProto.FLOAT, [None, 9, 64])])
     plain = tmp_path / "plain.onnx"
-    onnx.save(helper.make_model(graph), str(plain))
+    # the exporter's opset (onnx's newest default can be one onnxruntime does not load yet)
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), str(plain))
     with pytest.raises(RecognitionError, match="no wisp-hmi contract"):
         GestureModel(str(plain))
     (tmp_path / "junk.onnx").write_bytes(b"not a model")

@@ -172,3 +172,66 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     test = GestureDataset("t", takes=[tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 5)])
     blended = evaluate_takes(gm, test)["accuracy"]
     assert blended >= 0.9 and blended > evaluate_takes(GestureModel(str(tmp_path / "cnn.onnx")), test)["accuracy"]
+
+
+def test_pieces_the_judge_takes_for_their_own_gesture_are_left_out_of_the_null_class_and_counted():
+    from training.examples import null_examples
+
+    rng = np.random.default_rng(3)
+    spec = default_spec(list(CHANNELS))
+    raw = [(tk.label, tk.recording.x) for lab in ("steady", "flick") for tk in _takes(rng, lab, [(1.0, 1)], 3)]
+    seen = []
+
+    def judge(features, of):
+        seen.append((len(features), list(of)))
+        return np.array([lab == "steady" for lab in of])
+
+    def draw(judge):
+        return null_examples(raw, spec, np.random.default_rng(7), 2.0, judge)
+
+    everything, none_left_out = draw(None)
+    kept, left_out = draw(judge)
+    assert none_left_out == {}
+    assert len(seen) == 1 and seen[0][0] == len(seen[0][1]) == len(everything) - 1  # every piece once, stillness not
+    steady = seen[0][1].count("steady")
+    assert steady > 0 and left_out == {"steady": steady}
+    assert len(kept) == len(everything) - steady
+    assert np.allclose(kept[-1], everything[-1])  # the stillness is always there
+
+
+def test_a_steady_movements_pieces_are_not_taught_as_no_gesture_and_the_card_says_so(tmp_path):
+    from training.export import export_model
+    from training.templates import own_pieces
+    from training.train import TrainSettings, train_model
+
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 3.0, 0.02)
+
+    def tremor(label, axis, hz, n):  # a steady oscillation about one axis, its every part alike
+        out = []
+        for k in range(n):
+            x = rng.normal(0, 0.5, (len(t), 6))
+            x[:, 2] += 9.81
+            x[:, 3 + axis] += 40 * np.sin(2 * np.pi * hz * t + rng.uniform(0, 6))
+            out.append(Take(label, Recording(f"{label}/{k}.csv", t, x, CHANNELS)))
+        return out
+
+    takes = tremor("roll", 0, 3.0, 3) + tremor("pitch", 1, 3.0, 3) + tremor("yaw", 2, 3.0, 3)
+    data = GestureDataset("d", takes=takes)
+    settings = TrainSettings(members=1, max_epochs=1, seed=0, threads=1)
+    model, labels, spec, x, summary = train_model(data, default_spec(list(CHANNELS)), settings)
+    left_out = summary["pieces_as_gesture"]
+    pieces = int(settings.null_per_gesture * len(takes))  # every piece of a 3-s take is long enough
+    assert sum(left_out.values()) > pieces / 2 and set(left_out) <= {"roll", "pitch", "yaw"}
+    assert summary["null_examples"] == pieces - sum(left_out.values()) + 1  # and the stillness
+    export_model(model, labels, spec, x, summary, str(tmp_path / "m.onnx"), settings)
+    card = (tmp_path / "m.md").read_text()
+    named = ", ".join(f"{lab} {n}" for lab, n in left_out.items())
+    assert ("not used as 'no gesture': pieces of takes that the whole-window members took for the gesture "
+            f"itself ({named})") in card
+    # a share over 1 (or of 1: a saturated softmax gives exactly 1) keeps every piece; no members, no judge
+    for share in (1.0, 1.01):
+        keep_all = TrainSettings(members=1, max_epochs=1, seed=0, threads=1, own_piece_share=share)
+        _, _, _, _, every = train_model(data, default_spec(list(CHANNELS)), keep_all)
+        assert every["pieces_as_gesture"] == {} and every["null_examples"] == pieces + 1
+    assert own_pieces(None, labels, 3, 0.5) is None

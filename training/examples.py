@@ -5,6 +5,8 @@ null class's partial gestures (training.train.fit draws them every epoch)."""
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 
 from hmi.recognition.dataset import REST, GestureDataset
@@ -199,9 +201,13 @@ def _mid_swing_cut(g: np.ndarray, spec: FeatureSpec, rng: np.random.Generator) -
     return int(rng.choice(fast)) if len(fast) else None
 
 
-def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture: float):
-    """Partial gestures (the first or last 20-50 %) and near-stillness: the null class."""
-    out = []
+def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture: float, judge=None):
+    """Partial gestures (the first or last 20-50 %) and near-stillness: the null class. With
+    ``judge`` ((pieces' features, their takes' gestures) -> which are the gesture itself:
+    training.templates.own_pieces), a piece it takes for its own take's gesture is left out, as
+    a piece of a steady movement (walking, a tremor) is that movement. Returns the examples and
+    how many pieces of each gesture were left out."""
+    pieces, of = [], []
     gestures = [(lab, x) for lab, x in raw if lab != REST]
     for _ in range(int(per_gesture * len(gestures))):
         lab, x = gestures[rng.integers(len(gestures))]
@@ -209,7 +215,10 @@ def null_examples(raw, spec: FeatureSpec, rng: np.random.Generator, per_gesture:
         part = int(n * rng.uniform(0.2, 0.5))
         piece = x[:part] if rng.random() < 0.5 else x[n - part:]
         if len(piece) >= 8:
-            out.append(window_features(piece, spec))
+            pieces.append(window_features(piece, spec))
+            of.append(lab)
+    itself = judge(np.stack(pieces), of) if judge is not None and pieces else np.zeros(len(pieces), dtype=bool)
+    out = [piece for piece, own in zip(pieces, itself) if not own]
     still = rng.normal(0, 1, (int(3 * spec.rate_hz), len(spec.channels))) * 0.02
     out.append(window_features(still, spec, trim=False))
-    return out
+    return out, dict(sorted(Counter(lab for lab, own in zip(of, itself) if own).items()))

@@ -18,6 +18,7 @@ from hmi.recognition.onnx_model import FORMAT, VERSION
 from hmi.recognition.postprocess import SAME_GESTURE_FRACTION
 from training.examples import longer_than_window
 from training.rocket import MergedMembers
+from training.templates import TemplateBlend
 
 PARITY_TOLERANCE = 1e-4
 RECOMMENDED_THRESHOLD = 0.7
@@ -92,12 +93,14 @@ def export_model(model, labels, spec, x_train, summary, out: str, settings, titl
     try:
         dummy = torch.from_numpy(x_train[:1])
         merged = MergedMembers.of(model)  # checked against the model itself below
-        folded = merged is None and not any(isinstance(m, MergedMembers) for m in model.modules())
+        # random-convolution members and the templates' warping are exported unfolded: their dense
+        # weights and the templates laid out by diagonal stay products of small factors or gathers
+        # of constants in the file (a third of the size, and 8 KB of indices instead of a 1.4 MB
+        # layout); onnxruntime folds them when it loads the model
+        folded = merged is None and not any(isinstance(m, (MergedMembers, TemplateBlend)) for m in model.modules())
         torch.onnx.export(merged or model, dummy, tmp, input_names=["features"], output_names=["probabilities"],
                           dynamic_axes={"features": {0: "n"}, "probabilities": {0: "n"}},
                           opset_version=17, dynamo=False, do_constant_folding=folded)
-        # random-convolution members: their kernels' dense weights stay products of small factors in
-        # the file (a third of the size); onnxruntime folds them when it loads the model
         proto = onnx.load(tmp)
         entry = proto.metadata_props.add()
         entry.key, entry.value = "wisp_hmi", json.dumps(contract)
@@ -144,6 +147,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         *_long_gestures(t.get("durations_s", {}), f.get("fixed_s", 0.0), t.get("settings", {}).get("crop_hop_s", 0)),
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
+        *_own_pieces(t.get("pieces_as_gesture")),
         *_self_training(t.get("self_training")),
         f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
@@ -166,6 +170,15 @@ def _long_gestures(durations_s: dict[str, float], window_s: float, crop_hop_s: f
            else "trained on each performance's middle")
     named = ", ".join(f"{lab} {durations_s[lab]:.1f} s" for lab in long)
     return [f"- longer than the window (median durations): {named}; told by the part a window holds, {how}"]
+
+
+def _own_pieces(left_out: dict[str, int] | None) -> list[str]:
+    """The card's line for the pieces of takes not used as 'no gesture' (training.templates.own_pieces)."""
+    if not left_out:
+        return []
+    named = ", ".join(f"{lab} {n}" for lab, n in left_out.items())
+    return [f"- not used as 'no gesture': pieces of takes that the whole-window members took for the gesture "
+            f"itself ({named}): a steady movement, whose every part is the movement"]
 
 
 def _self_training(said: dict | None) -> list[str]:

@@ -65,6 +65,11 @@ class TrainSettings:
     """Their heads' examples: the takes augmented to at least this many (0: the takes as they are)."""
     whole_rocket_share: float = 0.5
     """Their share of the whole window's say (``template_weight``), the templates' the rest."""
+    own_piece_share: float = 0.5
+    """Takes alone: a piece of a take (a null example's partial gesture) that the whole window's
+    members give at least this much of its own gesture is not used as 'no gesture'
+    (training.templates.own_pieces); 1 or more keeps every piece. Chosen on validation parts
+    (digits, BasicMotions, the Wiimote, the earable: benchmarks/README.md)."""
     batch_size: int = 128
     """Examples per optimiser step."""
     rocket_members: int | None = None

@@ -16,7 +16,8 @@ Beside the templates, random-convolution members (training/rocket.py) on the sam
 channels take ``whole_rocket_share`` of the whole window's say (:func:`whole_rockets`): the take's
 tempo and length, which trimming and stretching hide, are what tells walking from running
 (BasicMotions). They too are fitted on gestures alone, so the whole window still gives at most
-``weight``."""
+``weight``. They are fitted before the CNNs (:func:`takes_rockets`), as they also say which pieces
+of a take are its gesture itself and so no null example (:func:`own_pieces`)."""
 
 from __future__ import annotations
 
@@ -60,46 +61,49 @@ def dtw(x: torch.Tensor, templates: torch.Tensor, tables: dict[str, torch.Tensor
 
     The table is filled an anti-diagonal at a time (each needs the two before), from both corners
     at once — forward from (0, 0) and backward from (P-1, P-1), as the forward pass of the table
-    turned round, stacked in one tensor — up to the middle anti-diagonal, where the best path
-    either has a cell (forward + backward - that cell's cost) or steps diagonally across it. So
-    the exported graph has P - 1 steps of a few element-wise operations; moving position i - 1 to
-    i along a diagonal is a product with a constant shift matrix (no shape arithmetic in the
-    graph). ``tables``: :func:`warping_tables`."""
+    turned round (the window and the templates reversed in time), stacked in one tensor — up to
+    the middle anti-diagonal, where the best path either has a cell (forward + backward - that
+    cell's cost) or steps diagonally across it. Laid out by rows: a cell (i, d - i) of diagonal d
+    is at row i of the tensors' first axis, so every diagonal's costs come from one batched
+    matrix product (each row's window point against the templates' points laid out by diagonal,
+    a gather of constants that onnxruntime folds when it loads the model), and moving row i - 1
+    to row i is a gather of whole rows: P - 1 steps of a few element-wise operations, no shape
+    arithmetic in the graph. ``tables``: :func:`warping_tables`."""
     n, p, t = x.shape[0], x.shape[-1], templates.shape[0]
-    # |x_i - t_j|^2 as |x_i|^2 + |t_j|^2 - 2 x_i.t_j: one matrix product, not a (n, T, C, P, P) tensor
-    cross = torch.matmul(x.transpose(1, 2)[:, None], templates[None])  # (n, T, P, P)
-    cost = (x.pow(2).sum(1)[:, None, :, None] + templates.pow(2).sum(1)[None, :, None, :] - 2 * cross).clamp(min=0)
-    flat = cost.reshape(n, t, p * p)
-    diagonals = flat[:, :, tables["both"]] + tables["outside"]  # (n, T, 2, P, P): [:, :, 1] turned round
-    last, before, shifted_before = diagonals[:, :, :, 0], None, None
+    both = torch.stack([x, x[..., tables["reverse"]]]).permute(3, 0, 1, 2)  # (P rows, 2, n, C)
+    turned = torch.stack([templates, templates[..., tables["reverse"]]])  # (2, T, C, P)
+    laid = turned[..., tables["layout"]]  # (2, T, C, P rows, P diagonals): point d - i at (i, d)
+    # |x_i - t_j|^2 as |x_i|^2 + |t_j|^2 - 2 x_i.t_j: one batched matrix product over the rows
+    cross = torch.matmul(both, laid.permute(3, 0, 2, 1, 4).reshape(p, 2, -1, t * p)).reshape(p, 2, n, t, p)
+    norms = laid.pow(2).sum(2).permute(2, 0, 1, 3)[:, :, None]  # (P rows, 2, 1, T, P diagonals)
+    cost = (both.pow(2).sum(-1)[..., None, None] + norms - 2 * cross).clamp(min=0) + tables["outside"]
+    cost = cost.permute(4, 0, 1, 2, 3)  # (P diagonals, P rows, 2, n, T)
+    last, before, shifted_before = cost[0], None, None
     for d in range(1, p):
-        shifted = torch.matmul(last, tables["shift"]) + tables["first"]  # (i - 1, j) from the last diagonal
+        shifted = last[tables["up"]] + tables["first"]  # (i - 1, j) from the last diagonal
         best = torch.minimum(last, shifted)  # (i, j - 1) or (i - 1, j)
         if shifted_before is not None:
             best = torch.minimum(best, shifted_before)  # (i - 1, j - 1)
-        before, shifted_before, last = last, shifted, diagonals[:, :, :, d] + best
-    forward, backward = last[:, :, 0], torch.matmul(last[:, :, 1], tables["reverse"])
-    through = (forward + backward - diagonals[:, :, 0, p - 1]).amin(-1)  # a cell on the middle diagonal
-    across = (torch.matmul(before[:, :, 0], tables["shift"]) + tables["first"]
-              + torch.matmul(before[:, :, 1], tables["reverse"])).amin(-1)  # (i-1, j-1) -> (i, j) over it
+        before, shifted_before, last = last, shifted, cost[d] + best
+    forward, backward = last[:, 0], last[tables["reverse"], 1]
+    through = (forward + backward - cost[p - 1, :, 0]).amin(0)  # a cell on the middle diagonal
+    across = ((before[tables["up"]] + tables["first"])[:, 0]
+              + before[tables["reverse"], 1]).amin(0)  # (i-1, j-1) -> (i, j) over it
     return torch.minimum(through, across)
 
 
 def warping_tables(p: int) -> dict[str, np.ndarray]:
-    """For :func:`dtw` at P points: ``both``, the indices in a flattened (P, P) table of the
-    first P anti-diagonals' cells (row i at position i), then of the table turned round (cell
-    (P-1-i, P-1-j) for (i, j)); ``outside``, FAR where (i, d - i) is outside the table; ``shift``
-    moves position i - 1 to i and ``first`` puts FAR at position 0 (nothing before it);
-    ``reverse`` turns a diagonal of the turned table into the same diagonal of the table."""
+    """For :func:`dtw` at P points: ``layout``, a template's point d - i for row i of diagonal d
+    (clipped inside); ``outside``, FAR where (i, d - i) is outside the table; ``up`` gathers row
+    i - 1 into row i and ``first`` puts FAR at row 0 (nothing before it); ``reverse`` turns the
+    points (and a diagonal's rows) round."""
     d, i = np.meshgrid(np.arange(p), np.arange(p), indexing="ij")
-    j = d - i
-    index = i * p + np.clip(j, 0, p - 1)
-    first = np.zeros(p, dtype=np.float32)
+    first = np.zeros((p, 1, 1, 1), dtype=np.float32)
     first[0] = FAR
-    return {"both": np.stack([index, p * p - 1 - index]).astype(np.int64),
-            "outside": np.where(j >= 0, 0.0, FAR).astype(np.float32),
-            "shift": np.eye(p, k=1, dtype=np.float32), "first": first,
-            "reverse": np.eye(p, dtype=np.float32)[::-1].copy()}
+    return {"layout": np.clip(d - i, 0, p - 1).T.astype(np.int64),
+            "outside": np.where(d - i >= 0, 0.0, FAR).T.reshape(p, 1, 1, 1, p).astype(np.float32),
+            "up": np.maximum(np.arange(p) - 1, 0).astype(np.int64), "first": first,
+            "reverse": np.arange(p)[::-1].copy().astype(np.int64)}
 
 
 class TemplateBlend(nn.Module):
@@ -155,20 +159,43 @@ class TemplateBlend(nn.Module):
 
 
 def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int, n_cnn: int,
-                   labels: list[str], settings) -> TemplateBlend:
+                   labels: list[str], settings, rockets: nn.Module | None = None) -> TemplateBlend:
     """The ensemble blended with the first ``settings.templates_per_gesture`` takes of each
-    gesture as templates (``x``'s first ``n_takes`` rows are the dataset's takes, in order)."""
+    gesture as templates (``x``'s first ``n_takes`` rows are the dataset's takes, in order) and
+    ``rockets``, the whole window's members (:func:`takes_rockets`, fitted before the CNNs)."""
     rest, picked, count = labels.index(REST), [], {}
     for i in range(n_takes):
         if y[i] != rest and count.get(y[i], 0) < settings.templates_per_gesture:
             count[y[i]] = count.get(y[i], 0) + 1
             picked.append(i)
-    gestures = [i for i in range(n_takes) if y[i] != rest]
-    rockets = whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
     blend = TemplateBlend(model, n_cnn, x[picked, n_cnn:], [int(y[i]) for i in picked], len(labels),
                           settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share).eval()
     blend.card["per_gesture"] = settings.templates_per_gesture
     return blend
+
+
+def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings) -> MergedMembers | None:
+    """:func:`whole_rockets` on the gesture takes' whole-window channels (``x``: the takes' rows)."""
+    gestures = y != labels.index(REST)
+    return whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
+
+
+def own_pieces(rockets: nn.Module | None, labels: list[str], n_cnn: int, share: float):
+    """For training.examples.null_examples: a judge that takes a piece of a take for its own
+    gesture when the whole window's members (:func:`whole_rockets`, never trained on rest) give
+    it at least ``share`` of it. On BasicMotions' validation part at one take (seed 0) the model
+    took standing for rest 4 times in 9, the CNN having learned 'no gesture' from pieces of
+    steady movements, where the members alone got every take right. None (every piece kept)
+    without members or at a ``share`` of 1 or more (a saturated softmax can give exactly 1)."""
+    if rockets is None or share >= 1:
+        return None
+
+    def judge(features: np.ndarray, of: list[str]) -> np.ndarray:
+        with torch.no_grad():
+            p = rockets(torch.from_numpy(np.ascontiguousarray(features[:, n_cnn:], dtype=np.float32))).numpy()
+        return p[np.arange(len(of)), [labels.index(lab) for lab in of]] >= share
+
+    return judge
 
 
 def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> MergedMembers | None:

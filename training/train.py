@@ -44,7 +44,7 @@ from training.outcome import ProgressLines, at_least_one, export_checked, few_ta
 from training.rocket import fit_rocket_members
 from training.selftrain import self_train
 from training.settings import TrainSettings
-from training.templates import with_templates
+from training.templates import own_pieces, takes_rockets, with_templates
 
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
@@ -127,13 +127,19 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     has_null = REST in ys
     window_s = spec.fixed_s or settings.window_s
     mixing = settings.mix_per_take > 0 and bool(backgrounds) and any(lab != REST for lab, _ in raw)
-    nulls = null_examples(raw, spec, rng, settings.null_per_gesture)
+    labels = sorted({y for y in ys if y != REST}) + [REST]
+    n_cnn = len(spec.feature_names) - (len(spec.channels) if spec.whole else 0)  # the rest: templates'
+    n_takes = len(data.takes)
+    # takes alone: the whole window's members first, so that they can say which pieces of a take
+    # are the gesture itself (a steady movement's) and not 'no gesture'
+    whole_members = (takes_rockets(np.stack(xs[:n_takes]), np.array([labels.index(v) for v in ys[:n_takes]]), n_cnn,
+                             labels, settings) if spec.whole else None)
+    nulls, pieces_as_gesture = null_examples(raw, spec, rng, settings.null_per_gesture,
+                                             own_pieces(whole_members, labels, n_cnn, settings.own_piece_share))
     xs += nulls
     ys += [REST] * len(nulls)
-    labels = sorted({y for y in ys if y != REST}) + [REST]
     x = np.stack(xs)
     y = np.array([labels.index(v) for v in ys])
-    n_cnn = len(spec.feature_names) - (len(spec.channels) if spec.whole else 0)  # the rest: templates'
     xc = x[:, :n_cnn]  # the CNN's channels: only these are repeated and augmented
     mean, std = xc.mean(axis=(0, 2)), xc.std(axis=(0, 2)) + 1e-6
     names = spec.feature_names[:n_cnn]
@@ -160,7 +166,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     members, history = members + rockets, history + rocket_history
     model = Ensemble(members).eval()
     if spec.whole:
-        model = with_templates(model, x, y, len(data.takes), n_cnn, labels, settings)
+        model = with_templates(model, x, y, n_takes, n_cnn, labels, settings, whole_members)
     with torch.no_grad():
         train_acc = float((model(torch.from_numpy(x)).argmax(1).numpy() == y).mean())
     rates = [1.0 / float(np.median(np.diff(r.t_s))) for r in
@@ -168,6 +174,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     summary = {"takes": len(data.takes), "streams": len(data.streams), "examples": len(y),
                "recorded_rate_hz": round(float(np.median(rates)), 1) if rates else None,
                "null_examples": int((y == labels.index(REST)).sum()),
+               "pieces_as_gesture": pieces_as_gesture,
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
                "durations_s": {k: round(v, 2) for k, v in durations.items()},
