@@ -184,7 +184,7 @@ def own_pieces(rockets: nn.Module | None, labels: list[str], n_cnn: int, share: 
     """For training.examples.null_examples: a judge that takes a piece of a take for its own
     gesture when the whole window's members (:func:`whole_rockets`, never trained on rest) give
     it at least ``share`` of it. On BasicMotions' validation part at one take (seed 0) the model
-    took standing for rest 4 times in 9, the CNN having learned 'no gesture' from pieces of
+    called 4 of its 36 takes rest (0.861), the CNN having learned 'no gesture' from pieces of
     steady movements, where the members alone got every take right. None (every piece kept)
     without members or at a ``share`` of 1 or more (a saturated softmax can give exactly 1)."""
     if rockets is None or share >= 1:

@@ -132,8 +132,10 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     n_takes = len(data.takes)
     # takes alone: the whole window's members first, so that they can say which pieces of a take
     # are the gesture itself (a steady movement's) and not 'no gesture'
-    whole_members = (takes_rockets(np.stack(xs[:n_takes]), np.array([labels.index(v) for v in ys[:n_takes]]), n_cnn,
-                             labels, settings) if spec.whole else None)
+    whole_members = None
+    if spec.whole:
+        take_y = np.array([labels.index(v) for v in ys[:n_takes]])
+        whole_members = takes_rockets(np.stack(xs[:n_takes]), take_y, n_cnn, labels, settings)
     nulls, pieces_as_gesture = null_examples(raw, spec, rng, settings.null_per_gesture,
                                              own_pieces(whole_members, labels, n_cnn, settings.own_piece_share))
     xs += nulls
