@@ -235,3 +235,19 @@ def test_a_steady_movements_pieces_are_not_taught_as_no_gesture_and_the_card_say
         _, _, _, _, every = train_model(data, default_spec(list(CHANNELS)), keep_all)
         assert every["pieces_as_gesture"] == {} and every["null_examples"] == pieces + 1
     assert own_pieces(None, labels, 3, 0.5) is None
+
+
+def test_the_whole_windows_choice_takes_its_share_of_the_cnns_gesture_say_and_never_of_rest():
+    rng = np.random.default_rng(2)
+    whole = rng.normal(size=(2, 3, 64)).astype(np.float32)  # each window its own template: the whole says its gesture
+    x = torch.from_numpy(np.concatenate([np.zeros((2, 1, 64), np.float32), whole], axis=1))
+    for cnn, want in (([0.1, 0.5, 0.4], [0.5 * 0.1 + 0.5 + 0.5 * (0.5 * 0.6 - 0.5 * 0.1), 0.5 * 0.5 * 0.5, 0.5 * 0.4]),
+                      ([0.0, 0.0, 1.0], [0.5, 0.0, 0.5])):  # the CNN sure of rest: the whole window alone gives 0.5
+        blend = TemplateBlend(_Fixed(cnn), 1, whole, [0, 1], 3, weight=0.5, tau=0.2, identity=0.5, rest=2).eval()
+        with torch.no_grad():
+            out = blend(x).numpy()
+        assert out[0] == pytest.approx(want, abs=1e-4) and np.allclose(out.sum(1), 1.0, atol=1e-5)
+        assert out[1, 2] == pytest.approx(0.5 * cnn[2], abs=1e-6)  # rest is the CNN's alone, whatever the whole says
+    plain = TemplateBlend(_Fixed([0.1, 0.5, 0.4]), 1, whole, [0, 1], 3, weight=0.5, tau=0.2).eval()
+    with torch.no_grad():
+        assert plain(x).numpy()[0] == pytest.approx([0.5 * 0.1 + 0.5, 0.25, 0.2], abs=1e-4)  # none asked: as before

@@ -196,9 +196,11 @@ def _templates(m: dict | None) -> list[str]:
         return []
     rockets = (f" and {m['rocket_members']} random-convolution members on the whole window "
                f"({m['rocket_share']:g} of its share)" if m.get("rocket_members") else "")
+    identity = (f"; {m['identity']:g} of the CNNs' say for the gestures goes by the whole window's choice among "
+                "them (rest stays the CNNs')" if m.get("identity") else "")
     return [f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "
             f"gesture, matched by time warping at {m['points']} points){rockets}: {m['weight']:g} of the "
-            "probabilities, for the gestures only"]
+            f"probabilities, for the gestures only{identity}"]
 
 
 def _members(history: list[dict]) -> str:

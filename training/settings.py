@@ -65,6 +65,15 @@ class TrainSettings:
     """Their heads' examples: the takes augmented to at least this many (0: the takes as they are)."""
     whole_rocket_share: float = 0.5
     """Their share of the whole window's say (``template_weight``), the templates' the rest."""
+    whole_identity: float = 0.5
+    """Takes alone: of the CNN's say for the gestures (all but its rest), the share that goes by the
+    whole window's choice among them (training.templates.TemplateBlend); 0: the CNN's own. The
+    CNN still decides alone how much is rest. On the validation parts (seeds 0-2 at one take, 0-1
+    at 2-5; the same models' probabilities blended anew, a /tmp replay) 0 / 0.25 / 0.5 / 0.75 gave
+    BasicMotions 0.917 / 0.981 / 0.981 / 0.972 at one take and 0.950 -> 1.000 at five, the Wiimote
+    0.508 / 0.542 / 0.550 / 0.558 at one take, the digits 0.933 / 0.924 / 0.924 / 0.915 at one take
+    and 0.960 / 0.974 / 0.966 -> 0.963 / 0.970 / 0.970 at 2 / 3 / 5 at 0.5 (level on the mean),
+    the earable's sessions the same: 0.5 (benchmarks/README.md)."""
     own_piece_share: float = 0.5
     """Takes alone: a piece of a take (a null example's partial gesture) that the whole window's
     members give at least this much of its own gesture is not used as 'no gesture'

@@ -114,9 +114,12 @@ class TemplateBlend(nn.Module):
 
     def __init__(self, ensemble: nn.Module, n_cnn: int, whole: np.ndarray, template_labels: list[int],
                  n_labels: int, weight: float, tau: float, rockets: nn.Module | None = None,
-                 rocket_share: float = 0.0):
+                 rocket_share: float = 0.0, identity: float = 0.0, rest: int | None = None):
         super().__init__()
-        self.ensemble, self.n_cnn, self.weight, self.tau = ensemble, n_cnn, weight, tau
+        self.ensemble, self.n_cnn, self.weight, self.tau, self.identity = ensemble, n_cnn, weight, tau, identity
+        gestures = np.ones((1, n_labels), dtype=np.float32)
+        gestures[0, n_labels - 1 if rest is None else rest] = 0.0
+        self.register_buffer("gestures", torch.from_numpy(gestures))
         self.rockets, self.rocket_share = rockets, rocket_share if rockets is not None else 0.0
         self.register_buffer("to_points", torch.from_numpy(resampling_matrix(whole.shape[-1], TEMPLATE_POINTS)))
         self.register_buffer("templates", self._points(torch.from_numpy(whole)))
@@ -128,7 +131,8 @@ class TemplateBlend(nn.Module):
         for name, table in tables.items():
             self.register_buffer(f"warping_{name}", torch.from_numpy(table))
         self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau,
-                     "rocket_members": getattr(rockets, "n_members", 0), "rocket_share": self.rocket_share}
+                     "rocket_members": getattr(rockets, "n_members", 0), "rocket_share": self.rocket_share,
+                     "identity": identity}
 
     @property
     def members(self):
@@ -155,7 +159,19 @@ class TemplateBlend(nn.Module):
         return (1.0 - self.rocket_share) * p + self.rocket_share * self.rockets(x[:, self.n_cnn:])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (1.0 - self.weight) * self.ensemble(x[:, :self.n_cnn]) + self.weight * self.whole_probabilities(x)
+        """``1 - weight`` of the CNN's probabilities and ``weight`` of the whole window's; then, with
+        ``identity``, that share of the CNN's say for the gestures (all but its rest) goes by the
+        whole window's choice among them instead of its own. Rest stays the CNN's alone, so the
+        whole window still cannot make a detection by itself: a window the CNN calls rest gives a
+        gesture at most ``weight``."""
+        cnn, whole = self.ensemble(x[:, :self.n_cnn]), self.whole_probabilities(x)
+        out = (1.0 - self.weight) * cnn + self.weight * whole
+        if not self.identity:
+            return out
+        cnn_gestures = (1.0 - self.weight) * cnn * self.gestures  # (n, K), rest's 0
+        chosen = whole * self.gestures
+        chosen = chosen / (chosen.sum(1, keepdim=True) + 1e-12)  # the whole window's choice among the gestures
+        return out + self.identity * (cnn_gestures.sum(1, keepdim=True) * chosen - cnn_gestures)
 
 
 def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int, n_cnn: int,
@@ -169,7 +185,8 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
             count[y[i]] = count.get(y[i], 0) + 1
             picked.append(i)
     blend = TemplateBlend(model, n_cnn, x[picked, n_cnn:], [int(y[i]) for i in picked], len(labels),
-                          settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share).eval()
+                          settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share,
+                          settings.whole_identity, rest).eval()
     blend.card["per_gesture"] = settings.templates_per_gesture
     return blend
 
