@@ -73,7 +73,8 @@ class TrainSettings:
     BasicMotions 0.917 / 0.981 / 0.981 / 0.972 at one take and 0.950 -> 1.000 at five, the Wiimote
     0.508 / 0.542 / 0.550 / 0.558 at one take, the digits 0.933 / 0.924 / 0.924 / 0.915 at one take
     and 0.960 / 0.974 / 0.966 -> 0.963 / 0.970 / 0.970 at 2 / 3 / 5 at 0.5 (level on the mean),
-    the earable's sessions the same: 0.5 (benchmarks/README.md)."""
+    four earable sessions at one or two takes (seed 0) the same: 0.5
+    (benchmarks/README.md)."""
     own_piece_share: float = 0.5
     """Takes alone: a piece of a take (a null example's partial gesture) that the whole window's
     members give at least this much of its own gesture is not used as 'no gesture'
