@@ -257,3 +257,69 @@ def test_few_performances_give_the_heads_more_draws():
     assert plan_members(data(1, 5), FeatureSpec(("adc0",), fixed_s=3.0), planned).rocket_draws == 10  # once
     cnns = plan_members(data(1, 5), FeatureSpec(("adc0",)), TrainSettings())  # takes alone: CNNs
     assert (cnns.members, cnns.rocket_members, cnns.rocket_draws) == (4, 0, 3)  # no head, nothing drawn for it
+
+
+def test_ridge_head_is_the_ridge_solution_at_the_penalty_with_least_leave_one_out_error():
+    from training.rocket import RIDGE_PENALTIES, fit_ridge_head
+
+    rng = np.random.default_rng(5)
+    y = np.repeat([0, 1, 2], 4)
+    feats = rng.normal(0, 1, (12, 40)) + 2.0 * np.eye(3)[y] @ rng.normal(0, 1, (3, 40))
+    head = torch.nn.Linear(40, 4)  # a 4th label (rest) without examples
+    penalty = fit_ridge_head(head, torch.tensor(feats, dtype=torch.float32), torch.tensor(y), scale=5.0)
+    targets = -np.ones((12, 4))
+    targets[np.arange(12), y] = 1.0
+
+    def ridge(x, t, a):  # the primal solution with an unpenalised intercept
+        xm, tm = x.mean(0), t.mean(0)
+        w = np.linalg.solve((x - xm).T @ (x - xm) + a * np.eye(x.shape[1]), (x - xm).T @ (t - tm))
+        return w, tm - xm @ w
+
+    def loo(a):  # each example predicted by the ridge fitted on the others
+        err = []
+        for i in range(12):
+            keep = np.arange(12) != i
+            w, b = ridge(feats[keep], targets[keep], a)
+            err.append(((feats[i] @ w + b - targets[i]) ** 2).mean())
+        return np.mean(err)
+
+    assert penalty == pytest.approx(min(RIDGE_PENALTIES, key=loo))
+    w, b = ridge(feats, targets, penalty)
+    np.testing.assert_allclose(head.weight.detach().numpy(), 5.0 * w.T, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(head.bias.detach().numpy(), 5.0 * b, rtol=1e-4, atol=1e-5)
+    rest = head.weight.detach().numpy()[3]
+    assert np.allclose(head.bias.detach().numpy()[3], -5.0) and np.allclose(rest, 0, atol=1e-5)  # no examples
+
+
+def test_alternating_members_pool_every_other_kernel_over_its_valid_part_only():
+    from training.rocket import alternate_split
+
+    split = alternate_split([1, 3])
+    assert split[0][0][:3] == [0, 2, 4] and split[0][1][:3] == [1, 3, 5] and split[1][0][:2] == [1, 3]
+    assert all(sorted(pad + valid) == list(range(84)) for pad, valid in split)
+    rng = np.random.default_rng(2)
+    net = RocketMember(1, 2, np.zeros(1), np.ones(1), 40, rng, biases_per_kernel=1, alternate=True)
+    x = torch.zeros(1, 1, 40)
+    x[0, 0, :] = 100.0  # a level step at the window's ends, nothing inside: zero padding makes edges
+    with torch.no_grad():
+        net.level.fill_(10.0)  # over 10 (in units of the step's width)
+        feats = net.ppv(x).numpy().reshape(len(net.dilations), 84)
+    padded, valid = feats[:, :42], feats[:, 42:]
+    assert (valid < 1e-3).all()  # inside the window a zero-sum kernel on a constant gives 0
+    assert (padded.max(1) > 0.02).all()  # a padded kernel sees the ends
+
+
+def test_ridge_head_from_many_examples_is_the_same_solution_as_from_few():
+    """More takes than features (a large dataset): the scatter matrix's form gives the Gram matrix's answer."""
+    from training.rocket import fit_ridge_head
+
+    rng = np.random.default_rng(6)
+    y = np.repeat([0, 1], 15)
+    feats = rng.normal(0, 1, (30, 20)) + np.eye(2)[y] @ rng.normal(0, 1, (2, 20))
+    wide = np.hstack([feats, np.zeros((30, 20))])  # 40 features: the Gram matrix's form
+    narrow, dual = torch.nn.Linear(20, 3), torch.nn.Linear(40, 3)
+    a = fit_ridge_head(narrow, torch.tensor(feats, dtype=torch.float32), torch.tensor(y), 1.0)
+    b = fit_ridge_head(dual, torch.tensor(wide, dtype=torch.float32), torch.tensor(y), 1.0)
+    assert a == b
+    np.testing.assert_allclose(narrow.weight.detach().numpy(), dual.weight.detach().numpy()[:, :20], atol=1e-5)
+    np.testing.assert_allclose(narrow.bias.detach().numpy(), dual.bias.detach().numpy(), atol=1e-5)

@@ -96,7 +96,7 @@ def test_the_whole_windows_random_convolution_members_take_their_share_of_it_and
 
 
 def test_whole_window_members_are_fitted_on_the_takes_alone_and_leave_rest_to_the_cnn():
-    from training.rocket import MergedMembers
+    from training.rocket import MergedMembers, WholeMembers
     from training.templates import whole_rockets
     from training.train import TrainSettings
 
@@ -109,7 +109,8 @@ def test_whole_window_members_are_fitted_on_the_takes_alone_and_leave_rest_to_th
     labels = ["fast", "medium", "slow", "rest"]
     settings = TrainSettings(seed=0, threads=1)
     rockets = whole_rockets(whole, y, labels, settings)
-    assert isinstance(rockets, MergedMembers) and rockets.n_members == settings.whole_rockets == 2
+    assert isinstance(rockets, WholeMembers) and rockets.n_members == settings.whole_rockets + settings.whole_plain == 3
+    assert isinstance(rockets.merged, MergedMembers) and rockets.n_plain == 1 and rockets.share == 0.5
     fresh = np.stack([np.stack([np.sin(2 * np.pi * f * t + 1.0) + rng.normal(0, 0.1, 64), rng.normal(0, 0.1, 64)])
                       for f in (2, 5, 9)]).astype(np.float32)
     with torch.no_grad():
@@ -151,14 +152,15 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     assert spec.whole and spec.fixed_s == 0  # isolated takes: trimmed windows, the whole beside
     assert spec.feature_names[-6:] == tuple(f"whole({c})" for c in spec.channels)
     assert isinstance(model, TemplateBlend) and model.templates.shape == (9, 6, TEMPLATE_POINTS)  # 3 a gesture
-    assert model.rockets is not None and model.rockets.n_members == 2 and model.rocket_share == 0.5
+    assert model.rockets is not None and model.rockets.n_members == 3 and model.rocket_share == pytest.approx(2 / 3)
     out = tmp_path / "m.onnx"
     export_model(model, labels, spec, x, summary, str(out), settings)
     gm = GestureModel(str(out))
     assert gm.spec.whole and gm.contract["templates"]["count"] == 9 and gm.contract["templates"]["per_gesture"] == 3
-    assert gm.contract["templates"]["rocket_members"] == 2
-    assert "blended with 9 of the takes as templates" in (tmp_path / "m.md").read_text()
-    assert "and 2 random-convolution members on the whole window (0.5 of its share)" in (tmp_path / "m.md").read_text()
+    assert gm.contract["templates"]["rocket_members"] == 3
+    card = (tmp_path / "m.md").read_text()
+    assert "blended with 9 of the takes as templates" in card
+    assert "and 3 random-convolution members on the whole window (0.67 of its share; 1 of them fitted as" in card
     # the runtime's features of a take are what training saw; the exported model scores new takes
     take = train[5].recording
     assert np.allclose(window_features(take.x[:, [CHANNELS.index(c) for c in spec.channels]], gm.spec), x[5])

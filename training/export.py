@@ -194,8 +194,10 @@ def _self_training(said: dict | None) -> list[str]:
 def _templates(m: dict | None) -> list[str]:
     if not m:
         return []
+    plain = (f"; {m['plain_members']} of them fitted as MiniRocket is, on the takes as they are with a ridge "
+             f"head, {m['plain_share']:.2g} of the members' say" if m.get("plain_members") else "")
     rockets = (f" and {m['rocket_members']} random-convolution members on the whole window "
-               f"({m['rocket_share']:g} of its share)" if m.get("rocket_members") else "")
+               f"({m['rocket_share']:.2g} of its share{plain})" if m.get("rocket_members") else "")
     identity = (f"; {m['identity']:g} of the CNNs' say for the gestures goes by the whole window's choice among "
                 "them (rest stays the CNNs')" if m.get("identity") else "")
     return [f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "

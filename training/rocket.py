@@ -45,9 +45,18 @@ def shares(x: torch.Tensor, chosen: torch.Tensor, taps: torch.Tensor, level: tor
            padding: int) -> torch.Tensor:
     """One dilation's PPV: (n, C, L) normalised input -> (n, kernels, biases), the share of the
     window each kernel's output (its ``taps`` on its ``chosen`` channels, one dense convolution)
-    is over each of its ``level``s."""
+    is over each of its ``level``s (padding 0: over the points where the kernel lies inside it)."""
     out = F.conv1d(x, dense(chosen, taps), dilation=dilation, padding=padding)
     return torch.sigmoid(out.unsqueeze(2) - level).mean(-1)
+
+
+def alternate_split(dilations: list[int]) -> list[tuple[list[int], list[int]]]:
+    """For each dilation, its kernels pooled as MiniRocket pools them: every other kernel
+    (alternating with the dilation) over the whole zero-padded output, the others over only the
+    points where the kernel lies inside the window (Dempster et al. 2021: the padded ones read a
+    movement's start and end, the others its middle unbiased by them). (padded, valid) indices."""
+    return [([k for k in range(len(KERNELS)) if (i + k) % 2 == 0], [k for k in range(len(KERNELS)) if (i + k) % 2])
+            for i in range(len(dilations))]
 
 
 class RocketMember(nn.Module):
@@ -61,7 +70,7 @@ class RocketMember(nn.Module):
     sigmoid(output - level)."""
 
     def __init__(self, n_features: int, n_labels: int, mean, std, length: int, rng: np.random.Generator,
-                 biases_per_kernel: int = 4, step: float = 0.02):
+                 biases_per_kernel: int = 4, step: float = 0.02, alternate: bool = False):
         super().__init__()
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).view(1, -1, 1))
         self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).view(1, -1, 1))
@@ -82,6 +91,7 @@ class RocketMember(nn.Module):
         self.register_buffer("ppv_mean", torch.zeros(1, n_ppv))
         self.register_buffer("ppv_std", torch.ones(1, n_ppv))
         self.head = nn.Linear(n_ppv, n_labels)
+        self.split = alternate_split(self.dilations) if alternate else None  # else all padded
 
     def weights(self, i: int) -> torch.Tensor:
         """Dilation ``i``'s dense weights (84, C, 9) (:func:`dense`)."""
@@ -115,8 +125,15 @@ class RocketMember(nn.Module):
         (Each half's shares, where in the window a kernel fired, were tried and not kept:
         benchmarks/README.md.)"""
         x = (x - self.mean) / self.std
-        return torch.cat([shares(x, self.chosen[i], self.taps[i], self.level[i], d, p).flatten(1)  # (n, 84 * q)
-                          for i, (d, p) in enumerate(zip(self.dilations, self.padding))], dim=1)
+        if self.split is None:
+            return torch.cat([shares(x, self.chosen[i], self.taps[i], self.level[i], d, p).flatten(1)  # (n, 84 * q)
+                              for i, (d, p) in enumerate(zip(self.dilations, self.padding))], dim=1)
+        parts = []  # each dilation's padded kernels, then its valid ones (the head's order)
+        for i, (d, p) in enumerate(zip(self.dilations, self.padding)):
+            for kept, pad in zip(self.split[i], (p, 0)):
+                share = shares(x, self.chosen[i, kept], self.taps[i, kept], self.level[i, kept], d, pad)
+                parts.append(share.flatten(1))
+        return torch.cat(parts, dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.head((self.ppv(x) - self.ppv_mean) / self.ppv_std)
@@ -169,6 +186,78 @@ def _fit_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, settings) -
     opt.step(objective)
     with torch.no_grad():
         return float(F.cross_entropy(head(feats), y, label_smoothing=settings.rocket_label_smoothing))
+
+
+RIDGE_PENALTIES = np.logspace(-3, 3, 10)
+"""The ridge head's penalties to choose from by leave-one-out error (as MiniRocket's RidgeClassifierCV)."""
+
+
+def fit_ridge_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, scale: float) -> float:
+    """MiniRocket's head: ridge regression of +1 / -1 targets (one column a label) on the centred
+    features, its penalty the one of ``RIDGE_PENALTIES`` with the least leave-one-out error (in
+    closed form: from the examples' Gram matrix when they are fewer than the features, else from
+    the features' scatter matrix); its scores times ``scale`` become the head's logits (a label
+    without examples scores -1). Returns the penalty."""
+    x = feats.double()
+    n = len(x)
+    targets = -torch.ones(n, head.out_features, dtype=torch.float64)
+    targets[torch.arange(n), y] = 1.0
+    x_mean, t_mean = x.mean(0, keepdim=True), targets.mean(0, keepdim=True)
+    xc, tc = x - x_mean, targets - t_mean
+    dual = n <= x.shape[1]
+    values, vectors = torch.linalg.eigh(xc @ xc.T if dual else xc.T @ xc)
+    values = values.clamp(min=0)
+    z = vectors if dual else xc @ vectors  # the examples' coordinates in the eigenbasis
+    zt = z.T @ tc
+    best, best_err = None, None
+    for penalty in RIDGE_PENALTIES:
+        shrink = values / (values + penalty) if dual else 1.0 / (values + penalty)
+        fitted = (z * shrink) @ zt  # the centred predictions
+        hat = (z.pow(2) * shrink).sum(1, keepdim=True) + 1.0 / n  # the hat matrix's diagonal (intercept unpenalised)
+        err = ((tc - fitted) / (1.0 - hat)).pow(2).mean()  # leave-one-out residuals
+        if best_err is None or err < best_err:
+            best, best_err = float(penalty), err
+    if dual:
+        weight = xc.T @ torch.linalg.solve(xc @ xc.T + best * torch.eye(n, dtype=torch.float64), tc)
+    else:
+        weight = torch.linalg.solve(xc.T @ xc + best * torch.eye(x.shape[1], dtype=torch.float64), xc.T @ tc)
+    with torch.no_grad():
+        head.weight.copy_((scale * weight.T).float())
+        head.bias.copy_((scale * (t_mean - x_mean @ weight)).float().squeeze(0))
+    return best
+
+
+def fit_plain_member(x: np.ndarray, y: np.ndarray, labels, mean, std, settings, seed: int,
+                     scale: float) -> RocketMember:
+    """A member fitted as MiniRocket is: on the takes as they are (no copies), half its kernels
+    pooled over the valid part only (:func:`alternate_split`), a ridge head (:func:`fit_ridge_head`)."""
+    torch.manual_seed(settings.seed * 1000 + seed)
+    rng = np.random.default_rng([settings.seed, seed])
+    net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng, settings.rocket_biases,
+                       settings.rocket_step, alternate=True)
+    net.fit_biases(x, rng)
+    with torch.no_grad():
+        feats = net.ppv(torch.from_numpy(x))
+        net.ppv_mean.copy_(feats.mean(0, keepdim=True))
+        net.ppv_std.copy_(feats.std(0, keepdim=True).clamp(min=STD_FLOOR))
+        feats = (feats - net.ppv_mean) / net.ppv_std
+    fit_ridge_head(net.head, feats, torch.as_tensor(y), scale)
+    return net.eval()
+
+
+class WholeMembers(nn.Module):
+    """The whole window's members: ``merged``'s probabilities (members fitted on augmented takes,
+    one graph) and, with ``share`` of the say, the mean of the ``plain`` members' (each fitted as
+    MiniRocket is: :func:`fit_plain_member`)."""
+
+    def __init__(self, merged: "MergedMembers", plain: list[RocketMember], share: float):
+        super().__init__()
+        self.merged, self.plain, self.share = merged, nn.ModuleList(plain), share
+        self.n_members, self.n_plain = merged.n_members + len(plain), len(plain)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        plain = torch.stack([F.softmax(m(x), dim=-1) for m in self.plain]).mean(0)
+        return (1.0 - self.share) * self.merged(x) + self.share * plain
 
 
 class MergedMembers(nn.Module):

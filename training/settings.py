@@ -63,7 +63,14 @@ class TrainSettings:
     """Takes alone: random-convolution members on the whole window beside the templates (training/templates.py)."""
     whole_rocket_examples: int = 256
     """Their heads' examples: the takes augmented to at least this many (0: the takes as they are)."""
-    whole_rocket_share: float = 0.5
+    whole_plain: int = 1
+    """Beside them, members fitted as MiniRocket is (training.rocket.fit_plain_member): on the takes
+    as they are, half the kernels pooled over the valid part, a ridge head."""
+    whole_plain_share: float = 0.5
+    """Their share of the members' say."""
+    whole_plain_scale: float = 5.0
+    """Their ridge scores (+1 / -1 targets) times this are their logits."""
+    whole_rocket_share: float = 2 / 3
     """Their share of the whole window's say (``template_weight``), the templates' the rest."""
     whole_identity: float = 0.5
     """Takes alone: of the CNN's say for the gestures (all but its rest), the share that goes by the

@@ -13,7 +13,8 @@ instead made them silent on just the takes where the CNN was unsure (earable ses
 0.980, the CNN's own figure, against 0.996).
 
 Beside the templates, random-convolution members (training/rocket.py) on the same whole-window
-channels take ``whole_rocket_share`` of the whole window's say (:func:`whole_rockets`): the take's
+channels take ``whole_rocket_share`` of the whole window's say (:func:`whole_rockets`; some fitted on
+augmented takes, ``whole_plain`` as MiniRocket is, on the takes as they are): the take's
 tempo and length, which trimming and stretching hide, are what tells walking from running
 (BasicMotions). They too are fitted on gestures alone, so the whole window still gives at most
 ``weight``. They are fitted before the CNNs (:func:`takes_rockets`), as they also say which pieces
@@ -31,7 +32,7 @@ import torch.nn.functional as F
 from hmi.recognition.dataset import REST
 from hmi.recognition.features import TEMPLATE_POINTS
 from training.augment import AugmentSettings, augment
-from training.rocket import MergedMembers, fit_rocket_members
+from training.rocket import MergedMembers, WholeMembers, fit_plain_member, fit_rocket_members
 
 FAR = 1e30
 """Stands for 'no path' in the warping table and 'no template' for a class (finite, so no
@@ -132,7 +133,8 @@ class TemplateBlend(nn.Module):
             self.register_buffer(f"warping_{name}", torch.from_numpy(table))
         self.card = {"count": len(template_labels), "points": TEMPLATE_POINTS, "weight": weight, "tau": tau,
                      "rocket_members": getattr(rockets, "n_members", 0), "rocket_share": self.rocket_share,
-                     "identity": identity}
+                     "identity": identity, "plain_members": getattr(rockets, "n_plain", 0),
+                     "plain_share": getattr(rockets, "share", 0.0)}
 
     @property
     def members(self):
@@ -191,7 +193,7 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
     return blend
 
 
-def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings) -> MergedMembers | None:
+def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings) -> nn.Module | None:
     """:func:`whole_rockets` on the gesture takes' whole-window channels (``x``: the takes' rows)."""
     gestures = y != labels.index(REST)
     return whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
@@ -215,11 +217,16 @@ def own_pieces(rockets: nn.Module | None, labels: list[str], n_cnn: int, share: 
     return judge
 
 
-def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> MergedMembers | None:
+def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> nn.Module | None:
     """``settings.whole_rockets`` random-convolution members (training/rocket.py) on the takes'
-    whole-window channels, as one graph; None for none. Each head is fitted on the gestures' takes
-    and their augmented copies (at least ``settings.whole_rocket_examples`` in all), never on rest:
-    like the templates, they say which gesture a movement is, not whether it is one."""
+    whole-window channels, as one graph (the ``whole_plain`` ones beside it); None for none. Each
+    head is fitted on the gestures' takes and their augmented copies (at least
+    ``settings.whole_rocket_examples`` in all), never on rest: like the templates, they say which
+    gesture a movement is, not whether it is one. With
+    ``settings.whole_plain``, that many more fitted as MiniRocket is (training.rocket.fit_plain_member:
+    the takes as they are, a ridge head) take ``settings.whole_plain_share`` of their say
+    (training.rocket.WholeMembers): the copies' time warping that helps the digits blurred the
+    Wiimote's gestures (benchmarks/README.md, bench_archive.py)."""
     if settings.whole_rockets <= 0 or len(set(y.tolist())) < 2:
         return None
     mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
@@ -235,4 +242,7 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
         return np.concatenate([whole, more]), np.concatenate([y, np.repeat(y, copies)])
 
     members, _ = fit_rocket_members(whole, y, labels, mean, std, draw, own)
-    return MergedMembers(members).eval()
+    plain = [fit_plain_member(whole, y, labels, mean, std, own, own.members + settings.whole_rockets + i,
+                              settings.whole_plain_scale) for i in range(settings.whole_plain)]
+    merged = MergedMembers(members).eval()
+    return WholeMembers(merged, plain, settings.whole_plain_share).eval() if plain else merged
