@@ -225,8 +225,8 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
     gesture a movement is, not whether it is one. With
     ``settings.whole_plain``, that many more fitted as MiniRocket is (training.rocket.fit_plain_member:
     the takes as they are, a ridge head) take ``settings.whole_plain_share`` of their say
-    (training.rocket.WholeMembers): the copies' time warping that helps the digits blurred the
-    Wiimote's gestures (benchmarks/README.md, bench_archive.py)."""
+    (training.rocket.WholeMembers): the augmented copies that help the digits hurt the Wiimote
+    (benchmarks/README.md, bench_archive.py)."""
     if settings.whole_rockets <= 0 or len(set(y.tolist())) < 2:
         return None
     mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
