@@ -146,27 +146,38 @@ def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
     first_seed, done = settings.members, settings.members * settings.max_epochs
     for m in range(settings.rocket_members):
         seed = first_seed + m
-        torch.manual_seed(settings.seed * 1000 + seed)
-        rng = np.random.default_rng([settings.seed, seed])
-        net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng,
-                           settings.rocket_biases, settings.rocket_step)
-        net.fit_biases(x, rng)
+        net, rng = _new_member(x, labels, mean, std, settings, seed)
         examples = [draw(rng) for _ in range(settings.rocket_draws)]
-        xe = torch.from_numpy(np.concatenate([e[0] for e in examples]))
+        xe = np.concatenate([e[0] for e in examples])
         ye = torch.from_numpy(np.concatenate([e[1] for e in examples]))
-        with torch.no_grad():
-            feats = torch.cat([net.ppv(xe[k:k + 512]) for k in range(0, len(xe), 512)])
-            net.ppv_mean.copy_(feats.mean(0, keepdim=True))
-            net.ppv_std.copy_(feats.std(0, keepdim=True).clamp(min=STD_FLOOR))
-            feats = (feats - net.ppv_mean) / net.ppv_std
-        loss = _fit_head(net.head, feats, ye, settings)
+        loss = _fit_head(net.head, _standardised_features(net, xe), ye, settings)
         net.eval()
         members.append(net)
         if progress:
             progress(done + m + 1, done + settings.rocket_members, loss)
-        history.append({"member": seed, "kind": "rocket", "features": int(feats.shape[1]),
+        history.append({"member": seed, "kind": "rocket", "features": int(net.head.in_features),
                         "examples": int(len(ye)), "loss": round(loss, 4)})
     return members, history
+
+
+def _new_member(x: np.ndarray, labels, mean, std, settings, seed: int, alternate: bool = False):
+    """Member ``seed``'s kernels (its own random stream) with their biases fitted on ``x``: (member, rng)."""
+    torch.manual_seed(settings.seed * 1000 + seed)
+    rng = np.random.default_rng([settings.seed, seed])
+    net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng, settings.rocket_biases,
+                       settings.rocket_step, alternate)
+    net.fit_biases(x, rng)
+    return net, rng
+
+
+def _standardised_features(net: RocketMember, x: np.ndarray) -> torch.Tensor:
+    """``net``'s PPV features of ``x`` (in batches), their standardisation kept in ``net``."""
+    with torch.no_grad():
+        xt = torch.from_numpy(x)
+        feats = torch.cat([net.ppv(xt[k:k + 512]) for k in range(0, len(xt), 512)])
+        net.ppv_mean.copy_(feats.mean(0, keepdim=True))
+        net.ppv_std.copy_(feats.std(0, keepdim=True).clamp(min=STD_FLOOR))
+        return (feats - net.ppv_mean) / net.ppv_std
 
 
 def _fit_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, settings) -> float:
@@ -217,10 +228,8 @@ def fit_ridge_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, scale:
         err = ((tc - fitted) / (1.0 - hat)).pow(2).mean()  # leave-one-out residuals
         if best_err is None or err < best_err:
             best, best_err = float(penalty), err
-    if dual:
-        weight = xc.T @ torch.linalg.solve(xc @ xc.T + best * torch.eye(n, dtype=torch.float64), tc)
-    else:
-        weight = torch.linalg.solve(xc.T @ xc + best * torch.eye(x.shape[1], dtype=torch.float64), xc.T @ tc)
+    coefficients = vectors @ (zt / (values + best)[:, None])  # the same eigenbasis, no second solve
+    weight = xc.T @ coefficients if dual else coefficients  # (features, labels)
     with torch.no_grad():
         head.weight.copy_((scale * weight.T).float())
         head.bias.copy_((scale * (t_mean - x_mean @ weight)).float().squeeze(0))
@@ -231,17 +240,8 @@ def fit_plain_member(x: np.ndarray, y: np.ndarray, labels, mean, std, settings, 
                      scale: float) -> RocketMember:
     """A member fitted as MiniRocket is: on the takes as they are (no copies), half its kernels
     pooled over the valid part only (:func:`alternate_split`), a ridge head (:func:`fit_ridge_head`)."""
-    torch.manual_seed(settings.seed * 1000 + seed)
-    rng = np.random.default_rng([settings.seed, seed])
-    net = RocketMember(x.shape[1], len(labels), mean, std, x.shape[2], rng, settings.rocket_biases,
-                       settings.rocket_step, alternate=True)
-    net.fit_biases(x, rng)
-    with torch.no_grad():
-        feats = net.ppv(torch.from_numpy(x))
-        net.ppv_mean.copy_(feats.mean(0, keepdim=True))
-        net.ppv_std.copy_(feats.std(0, keepdim=True).clamp(min=STD_FLOOR))
-        feats = (feats - net.ppv_mean) / net.ppv_std
-    fit_ridge_head(net.head, feats, torch.as_tensor(y), scale)
+    net, _ = _new_member(x, labels, mean, std, settings, seed, alternate=True)
+    fit_ridge_head(net.head, _standardised_features(net, x), torch.as_tensor(y), scale)
     return net.eval()
 
 
