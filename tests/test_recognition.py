@@ -621,3 +621,43 @@ def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not
     assert proc.returncode == 2 and "so it was not written" in proc.stderr
     assert not bad.exists() and not list(tmp_path.glob(".same*"))
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_takes_alone_train_saying_how_each_take_fares_left_out(tmp_path, dataset):
+    """Isolated takes (no rest, no streams): ``hmi train`` says how many of the gesture takes its
+    MiniRocket-style part names right with each left out in turn, which gestures it takes for
+    each other, and what to do; the model card says the same."""
+    import shutil
+
+    takes = tmp_path / "takes"
+    for label in ("nod", "shake"):
+        (takes / label).mkdir(parents=True)
+        for name in sorted(p.name for p in (dataset / label).glob("*.csv"))[:3]:
+            shutil.copy(dataset / label / name, takes / label / name)
+    out = tmp_path / "takes.onnx"
+    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(takes), "--out", str(out),
+                           "--members", "1", "--epochs", "10", "--seed", "1"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    from hmi.recognition.onnx_model import GestureModel
+
+    said = GestureModel(str(out)).contract["training"]["left_out"]
+    assert said["takes"] == 6 and 0 <= said["named"] <= 6
+    wrong = sum(n for row in said["confused"].values() for n in row.values())
+    assert said["named"] == 6 - wrong and set(said["confused"]) <= {"nod", "shake"}
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("each gesture take left out in turn"))
+    assert f"named {said['named']} of 6 right" in line
+    assert ("record those gestures more distinctly" in line) == bool(wrong)
+    assert f"named {said['named']} of 6 right" in out.with_suffix(".md").read_text()
+
+
+def test_what_hmi_train_says_of_look_alike_gestures():
+    from training.outcome import look_alikes
+
+    assert look_alikes(None) == []
+    (clean,) = look_alikes({"takes": 6, "named": 6, "confused": {}})
+    assert "named 6 of 6 right" in clean and "record" not in clean
+    (mixed,) = look_alikes({"takes": 9, "named": 6, "confused": {"nod": {"shake": 2}, "tap": {"nod": 1}}})
+    assert "nod taken for shake (2), tap taken for nod (1): these look alike" in mixed
+    assert mixed.endswith("record those gestures more distinctly (bigger, or another movement), or more takes "
+                          "of them, and train again")

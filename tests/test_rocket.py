@@ -260,13 +260,14 @@ def test_few_performances_give_the_heads_more_draws():
 
 
 def test_ridge_head_is_the_ridge_solution_at_the_penalty_with_least_leave_one_out_error():
+    """... and the scores it gives as each example's left out are the ridge's refitted without it."""
     from training.rocket import RIDGE_PENALTIES, fit_ridge_head
 
     rng = np.random.default_rng(5)
     y = np.repeat([0, 1, 2], 4)
     feats = rng.normal(0, 1, (12, 40)) + 2.0 * np.eye(3)[y] @ rng.normal(0, 1, (3, 40))
     head = torch.nn.Linear(40, 4)  # a 4th label (rest) without examples
-    penalty = fit_ridge_head(head, torch.tensor(feats, dtype=torch.float32), torch.tensor(y), scale=5.0)
+    penalty, left_out = fit_ridge_head(head, torch.tensor(feats, dtype=torch.float32), torch.tensor(y), scale=5.0)
     targets = -np.ones((12, 4))
     targets[np.arange(12), y] = 1.0
 
@@ -275,15 +276,19 @@ def test_ridge_head_is_the_ridge_solution_at_the_penalty_with_least_leave_one_ou
         w = np.linalg.solve((x - xm).T @ (x - xm) + a * np.eye(x.shape[1]), (x - xm).T @ (t - tm))
         return w, tm - xm @ w
 
-    def loo(a):  # each example predicted by the ridge fitted on the others
-        err = []
+    def scores_left_out(a):  # each example's scores from the ridge fitted on the others
+        out = []
         for i in range(12):
             keep = np.arange(12) != i
             w, b = ridge(feats[keep], targets[keep], a)
-            err.append(((feats[i] @ w + b - targets[i]) ** 2).mean())
-        return np.mean(err)
+            out.append(feats[i] @ w + b)
+        return np.array(out)
+
+    def loo(a):
+        return ((scores_left_out(a) - targets) ** 2).mean()
 
     assert penalty == pytest.approx(min(RIDGE_PENALTIES, key=loo))
+    np.testing.assert_allclose(left_out.numpy(), scores_left_out(penalty), atol=1e-6)
     w, b = ridge(feats, targets, penalty)
     np.testing.assert_allclose(head.weight.detach().numpy(), 5.0 * w.T, rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(head.bias.detach().numpy(), 5.0 * b, rtol=1e-4, atol=1e-5)
@@ -320,6 +325,7 @@ def test_ridge_head_from_many_examples_is_the_same_solution_as_from_few():
     narrow, dual = torch.nn.Linear(20, 3), torch.nn.Linear(40, 3)
     a = fit_ridge_head(narrow, torch.tensor(feats, dtype=torch.float32), torch.tensor(y), 1.0)
     b = fit_ridge_head(dual, torch.tensor(wide, dtype=torch.float32), torch.tensor(y), 1.0)
-    assert a == b
+    assert a[0] == b[0]
+    np.testing.assert_allclose(a[1].numpy(), b[1].numpy(), atol=1e-6)
     np.testing.assert_allclose(narrow.weight.detach().numpy(), dual.weight.detach().numpy()[:, :20], atol=1e-5)
     np.testing.assert_allclose(narrow.bias.detach().numpy(), dual.bias.detach().numpy(), atol=1e-5)

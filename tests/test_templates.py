@@ -120,6 +120,33 @@ def test_whole_window_members_are_fitted_on_the_takes_alone_and_leave_rest_to_th
     assert whole_rockets(whole[:3], y[:3], labels, settings) is None  # one gesture: nothing to tell apart
 
 
+def test_takes_left_out_one_at_a_time_name_look_alike_gestures_and_skip_a_single_take():
+    from training.templates import left_out, left_out_described, whole_rockets
+    from training.train import TrainSettings
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 64, dtype=np.float32)
+
+    def takes(hz, n):
+        return [np.stack([np.sin(2 * np.pi * hz * t + rng.uniform(0, 6)) + rng.normal(0, 0.1, 64),
+                          rng.normal(0, 0.1, 64)]) for _ in range(n)]
+
+    # "medium" and "also" are one movement under two names; "slow" is distinct; "once" has one take
+    whole = np.stack(takes(2, 4) + takes(5, 4) + takes(5, 4) + takes(9, 1)).astype(np.float32)
+    y = np.array([0] * 4 + [1] * 4 + [2] * 4 + [3])
+    labels = ["slow", "medium", "also", "once", "rest"]
+    rockets = whole_rockets(whole, y, labels, TrainSettings(seed=0, threads=1))
+    said = left_out(rockets, y, labels)
+    assert said["takes"] == 12  # the single take is not counted
+    assert set(said["confused"]) <= {"medium", "also"} and said["confused"]  # only the look-alikes, and some
+    assert all(set(row) <= {"medium", "also", "once"} for row in said["confused"].values())
+    wrong = sum(n for row in said["confused"].values() for n in row.values())
+    assert wrong >= 4 and said["named"] == 12 - wrong >= 4  # half the look-alikes' takes, none of the distinct one's
+    assert f"named {12 - wrong} of 12 right" in left_out_described(said) and "look alike" in left_out_described(said)
+    assert left_out(None, y, labels) is None
+    assert left_out(rockets, np.array([0, 1, 2, 3]), labels) is None  # one take each: nothing to leave out
+
+
 def _takes(rng, label, shape, n):
     """Isolated takes: a 2-s movement on the gyro (gaussian bumps of the given signs), 50 Hz."""
     t = np.arange(0, 2.0, 0.02)
@@ -161,6 +188,11 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     card = (tmp_path / "m.md").read_text()
     assert "blended with 9 of the takes as templates" in card
     assert "and 3 random-convolution members on the whole window (0.67 of its share; 1 of them fitted as" in card
+    said = summary["left_out"]  # 4 takes of each of 3 gestures, each left out in turn
+    wrong = sum(n for row in said["confused"].values() for n in row.values())
+    assert said["takes"] == 12 and said["named"] == 12 - wrong
+    assert ("- each gesture take left out in turn: the model's MiniRocket-style part, refitted without it, "
+            f"named {said['named']} of 12") in card
     # the runtime's features of a take are what training saw; the exported model scores new takes
     take = train[5].recording
     assert np.allclose(window_features(take.x[:, [CHANNELS.index(c) for c in spec.channels]], gm.spec), x[5])

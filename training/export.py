@@ -148,6 +148,7 @@ def model_card(path: str, contract: dict, parity: float) -> str:
         f"- trained on {t['takes']} takes and {t['streams']} streams ({t['examples']} examples, "
         f"{t['null_examples']} of them null); rest recordings given: {t['had_rest_recordings']}",
         *_own_pieces(t.get("pieces_as_gesture")),
+        *_left_out(t.get("left_out")),
         *_self_training(t.get("self_training")),
         f"- ensemble of {_members(t['members'])}; train accuracy {t['train_accuracy']:.3f}; "
         f"{t['seconds']} s to train",
@@ -179,6 +180,15 @@ def _own_pieces(left_out: dict[str, int] | None) -> list[str]:
     named = ", ".join(f"{lab} {n}" for lab, n in left_out.items())
     return [f"- not used as 'no gesture': pieces of takes that the whole-window members took for the gesture "
             f"itself ({named}): a steady movement, whose every part is the movement"]
+
+
+def _left_out(said: dict | None) -> list[str]:
+    """The card's line for the gesture takes left out one at a time (training.templates.left_out)."""
+    if not said:
+        return []
+    from training.templates import left_out_described
+
+    return [f"- {left_out_described(said)}"]
 
 
 def _self_training(said: dict | None) -> list[str]:

@@ -113,4 +113,17 @@ def export_checked(model, labels, spec, x, summary, out: str, settings, data) ->
             if os.path.exists(leftover):
                 os.remove(leftover)
     return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
-        f"the model finds {found:.0%} of its own gestures ({len(own.takes)}: the takes and the streams' labelled ones)"]
+        f"the model finds {found:.0%} of its own gestures ({len(own.takes)}: the takes and the streams' labelled ones)",
+        *look_alikes(summary.get("left_out"))]
+
+
+def look_alikes(said: dict | None) -> list[str]:
+    """What ``hmi train`` says of the takes left out one at a time (training.templates.left_out):
+    which gestures the model's part fitted as MiniRocket takes for each other, and what to do."""
+    if not said:
+        return []
+    from training.templates import left_out_described
+
+    todo = ("; record those gestures more distinctly (bigger, or another movement), or more takes of them, "
+            "and train again" if said["confused"] else "")
+    return [left_out_described(said) + todo]

@@ -203,12 +203,13 @@ RIDGE_PENALTIES = np.logspace(-3, 3, 10)
 """The ridge head's penalties to choose from by leave-one-out error (as MiniRocket's RidgeClassifierCV)."""
 
 
-def fit_ridge_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, scale: float) -> float:
+def fit_ridge_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, scale: float) -> tuple[float, torch.Tensor]:
     """MiniRocket's head: ridge regression of +1 / -1 targets (one column a label) on the centred
     features, its penalty the one of ``RIDGE_PENALTIES`` with the least leave-one-out error (in
     closed form: from the examples' Gram matrix when they are fewer than the features, else from
     the features' scatter matrix); its scores times ``scale`` become the head's logits (a label
-    without examples scores -1). Returns the penalty."""
+    without examples scores -1). Returns the penalty and, at it, each example's scores from the
+    head fitted without it (n, labels): its leave-one-out scores."""
     x = feats.double()
     n = len(x)
     targets = -torch.ones(n, head.out_features, dtype=torch.float64)
@@ -220,28 +221,32 @@ def fit_ridge_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, scale:
     values = values.clamp(min=0)
     z = vectors if dual else xc @ vectors  # the examples' coordinates in the eigenbasis
     zt = z.T @ tc
-    best, best_err = None, None
+    best, best_err, best_loo = None, None, None
     for penalty in RIDGE_PENALTIES:
         shrink = values / (values + penalty) if dual else 1.0 / (values + penalty)
         fitted = (z * shrink) @ zt  # the centred predictions
         hat = (z.pow(2) * shrink).sum(1, keepdim=True) + 1.0 / n  # the hat matrix's diagonal (intercept unpenalised)
-        err = ((tc - fitted) / (1.0 - hat)).pow(2).mean()  # leave-one-out residuals
+        residual = (tc - fitted) / (1.0 - hat)  # leave-one-out residuals
+        err = residual.pow(2).mean()
         if best_err is None or err < best_err:
-            best, best_err = float(penalty), err
+            best, best_err, best_loo = float(penalty), err, targets - residual
     coefficients = vectors @ (zt / (values + best)[:, None])  # the same eigenbasis, no second solve
     weight = xc.T @ coefficients if dual else coefficients  # (features, labels)
     with torch.no_grad():
         head.weight.copy_((scale * weight.T).float())
         head.bias.copy_((scale * (t_mean - x_mean @ weight)).float().squeeze(0))
-    return best
+    return best, best_loo
 
 
 def fit_plain_member(x: np.ndarray, y: np.ndarray, labels, mean, std, settings, seed: int,
                      scale: float) -> RocketMember:
     """A member fitted as MiniRocket is: on the takes as they are (no copies), half its kernels
-    pooled over the valid part only (:func:`alternate_split`), a ridge head (:func:`fit_ridge_head`)."""
+    pooled over the valid part only (:func:`alternate_split`), a ridge head (:func:`fit_ridge_head`).
+    ``left_out`` (not exported): each take's label as the head fitted without that take names it
+    (the kernels and the features' standardisation stay those of all the takes)."""
     net, _ = _new_member(x, labels, mean, std, settings, seed, alternate=True)
-    fit_ridge_head(net.head, _standardised_features(net, x), torch.as_tensor(y), scale)
+    _, loo = fit_ridge_head(net.head, _standardised_features(net, x), torch.as_tensor(y), scale)
+    net.left_out = loo.argmax(1).numpy()
     return net.eval()
 
 

@@ -199,6 +199,42 @@ def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], s
     return whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
 
 
+def left_out(rockets: nn.Module | None, y: np.ndarray, labels: list[str]) -> dict | None:
+    """How the gesture takes fare left out one at a time: each named by the whole window's member
+    fitted as MiniRocket is (training.rocket.fit_plain_member) with its head fitted without that
+    take, in closed form (its kernels stay those of every take). A model of one take fewer, and one
+    part of the model: a therapist's guide to which gestures look alike, not the model's accuracy.
+    ``y``: the gesture takes' labels, as :func:`takes_rockets` fits them. Only gestures of 2 or more
+    takes (a single take left out leaves its gesture nothing to be named by). {"takes", "named",
+    "confused": {gesture: {taken for: count}}}; None without such a member or such gestures."""
+    plain = getattr(rockets, "plain", None)
+    if not plain:
+        return None
+    named = plain[0].left_out
+    counts = np.bincount(y, minlength=len(labels))
+    kept = counts[y] >= 2
+    if not kept.any():
+        return None
+    confused: dict[str, dict[str, int]] = {}
+    for truth, said in zip(y[kept], named[kept]):
+        if truth != said:
+            row = confused.setdefault(labels[truth], {})
+            row[labels[said]] = row.get(labels[said], 0) + 1
+    return {"takes": int(kept.sum()), "named": int((y[kept] == named[kept]).sum()), "confused": confused}
+
+
+def left_out_described(said: dict) -> str:
+    """:func:`left_out`'s figures in words (the model card's and ``hmi train``'s)."""
+    head = (f"each gesture take left out in turn: the model's MiniRocket-style part, refitted without it, named "
+            f"{said['named']} of {said['takes']} right (as a model of one take fewer would)")
+    if not said["confused"]:
+        return head
+    pairs = sorted(((n, truth, other) for truth, row in said["confused"].items() for other, n in row.items()),
+                   key=lambda p: (-p[0], p[1], p[2]))
+    named = ", ".join(f"{truth} taken for {other} ({n})" for n, truth, other in pairs)
+    return f"{head}; {named}: these look alike to it"
+
+
 def own_pieces(rockets: nn.Module | None, labels: list[str], n_cnn: int, share: float):
     """For training.examples.null_examples: a judge that takes a piece of a take for its own
     gesture when the whole window's members (:func:`whole_rockets`, never trained on rest) give

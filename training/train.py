@@ -44,7 +44,7 @@ from training.outcome import ProgressLines, at_least_one, export_checked, few_ta
 from training.rocket import fit_rocket_members
 from training.selftrain import self_train
 from training.settings import TrainSettings
-from training.templates import own_pieces, takes_rockets, with_templates
+from training.templates import left_out, own_pieces, takes_rockets, with_templates
 
 POINTS_PER_S = 64 / 3.0
 """Model input points per second of a fixed window (64 for 3 s)."""
@@ -132,10 +132,11 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     n_takes = len(data.takes)
     # takes alone: the whole window's members first, so that they can say which pieces of a take
     # are the gesture itself (a steady movement's) and not 'no gesture'
-    whole_members = None
+    whole_members, takes_left_out = None, None
     if spec.whole:
         take_y = np.array([labels.index(v) for v in ys[:n_takes]])
         whole_members = takes_rockets(np.stack(xs[:n_takes]), take_y, n_cnn, labels, settings)
+        takes_left_out = left_out(whole_members, take_y[take_y != labels.index(REST)], labels)
     nulls, pieces_as_gesture = null_examples(raw, spec, rng, settings.null_per_gesture,
                                              own_pieces(whole_members, labels, n_cnn, settings.own_piece_share))
     xs += nulls
@@ -176,7 +177,7 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     summary = {"takes": len(data.takes), "streams": len(data.streams), "examples": len(y),
                "recorded_rate_hz": round(float(np.median(rates)), 1) if rates else None,
                "null_examples": int((y == labels.index(REST)).sum()),
-               "pieces_as_gesture": pieces_as_gesture,
+               "pieces_as_gesture": pieces_as_gesture, "left_out": takes_left_out,
                "had_rest_recordings": has_null, "train_accuracy": train_acc,
                "members": history, "seconds": round(time.perf_counter() - t0, 1),
                "durations_s": {k: round(v, 2) for k, v in durations.items()},
