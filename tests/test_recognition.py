@@ -592,18 +592,29 @@ def test_few_takes_count_a_streams_performances_and_quote_the_shared_set_like_th
     assert few_takes_advice(GestureDataset("d", takes=[Take("nod", rec)] * 3)) == []
 
 
+def _first_takes(dataset, folder, labels, n: int):
+    """A dataset folder of the first ``n`` takes of each of ``labels`` from ``dataset``."""
+    import shutil
+
+    for label in labels:
+        (folder / label).mkdir(parents=True)
+        for name in sorted(p.name for p in (dataset / label).glob("*.csv"))[:n]:
+            shutil.copy(dataset / label / name, folder / label / name)
+    return folder
+
+
+def _hmi_train(folder, out, *extra: str):
+    """``hmi train`` on ``folder`` with one CNN member, seed 1, and ``extra``."""
+    return subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(folder), "--out", str(out),
+                           "--members", "1", "--seed", "1", *extra], capture_output=True, text=True, timeout=600)
+
+
 def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not_written(tmp_path, dataset):
     import shutil
 
-    few = tmp_path / "few"
-    for label in ("nod", "shake", "rest"):
-        (few / label).mkdir(parents=True)
-        for name in sorted(p.name for p in (dataset / label).glob("*.csv"))[:2]:
-            shutil.copy(dataset / label / name, few / label / name)
+    few = _first_takes(dataset, tmp_path / "few", ("nod", "shake", "rest"), 2)
     out = tmp_path / "few.onnx"
-    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(few), "--out", str(out),
-                           "--members", "1", "--epochs", "40", "--seed", "1"],
-                          capture_output=True, text=True, timeout=600)
+    proc = _hmi_train(few, out, "--epochs", "40")
     assert proc.returncode == 0, proc.stderr
     assert "few takes: nod (2), shake (2)" in proc.stdout and "record more takes" in proc.stdout
     assert out.exists() and "of its own gestures (4: the takes" in proc.stdout
@@ -615,9 +626,7 @@ def test_two_takes_train_with_what_to_expect_and_a_model_that_cannot_tell_is_not
         for k in range(2):
             shutil.copy(take, same / label / f"t{k}.csv")
     bad = tmp_path / "same.onnx"
-    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(same), "--out", str(bad),
-                           "--members", "1", "--epochs", "10", "--seed", "1"],
-                          capture_output=True, text=True, timeout=600)
+    proc = _hmi_train(same, bad, "--epochs", "10")
     assert proc.returncode == 2 and "so it was not written" in proc.stderr
     assert not bad.exists() and not list(tmp_path.glob(".same*"))
     assert len(proc.stderr.strip().splitlines()) == 1
@@ -627,17 +636,9 @@ def test_takes_alone_train_saying_how_each_take_fares_left_out(tmp_path, dataset
     """Isolated takes (no rest, no streams): ``hmi train`` says how many of the gesture takes its
     MiniRocket-style part names right with each left out in turn, which gestures it takes for
     each other, and what to do; the model card says the same."""
-    import shutil
-
-    takes = tmp_path / "takes"
-    for label in ("nod", "shake"):
-        (takes / label).mkdir(parents=True)
-        for name in sorted(p.name for p in (dataset / label).glob("*.csv"))[:3]:
-            shutil.copy(dataset / label / name, takes / label / name)
+    takes = _first_takes(dataset, tmp_path / "takes", ("nod", "shake"), 3)
     out = tmp_path / "takes.onnx"
-    proc = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", str(takes), "--out", str(out),
-                           "--members", "1", "--epochs", "10", "--seed", "1"],
-                          capture_output=True, text=True, timeout=600)
+    proc = _hmi_train(takes, out, "--epochs", "10")
     assert proc.returncode == 0, proc.stderr
     from hmi.recognition.onnx_model import GestureModel
 
