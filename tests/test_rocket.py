@@ -329,3 +329,36 @@ def test_ridge_head_from_many_examples_is_the_same_solution_as_from_few():
     np.testing.assert_allclose(a[1].numpy(), b[1].numpy(), atol=1e-6)
     np.testing.assert_allclose(narrow.weight.detach().numpy(), dual.weight.detach().numpy()[:, :20], atol=1e-5)
     np.testing.assert_allclose(narrow.bias.detach().numpy(), dual.bias.detach().numpy(), atol=1e-5)
+
+
+def test_a_heads_probabilities_for_each_take_left_out_are_a_head_fitted_without_its_examples():
+    """The warm-started, shortened refit (training.rocket.left_out_probabilities) against heads fitted
+    from scratch on the other takes' examples; a take unlike the rest of its label is named as the
+    others say, where the head of all the takes fits it."""
+    from training.rocket import _fit_head, left_out_probabilities
+    from training.train import TrainSettings
+
+    rng = np.random.default_rng(2)
+    y_takes = np.repeat([0, 1, 2], 3)
+    centres = rng.normal(0, 1, (3, 12)) * 2.0
+    takes = centres[y_takes] + rng.normal(0, 0.5, (9, 12))
+    takes[8] = centres[0] + rng.normal(0, 0.5, 12)  # a take of label 2 that looks like label 0
+    copies = takes[np.repeat(np.arange(9), 4)] + rng.normal(0, 0.3, (36, 12))  # each take's own copies
+    feats = torch.tensor(np.concatenate([takes, copies]), dtype=torch.float32)
+    groups = np.concatenate([np.arange(9), np.repeat(np.arange(9), 4)])
+    y = torch.from_numpy(np.concatenate([y_takes, y_takes[np.repeat(np.arange(9), 4)]]))
+    settings = TrainSettings()
+    head = torch.nn.Linear(12, 4)
+    _fit_head(head, feats, y, settings)
+    with torch.no_grad():
+        assert head(feats[8:9]).argmax().item() == 2  # fitted on it: its own label
+    p = left_out_probabilities(head, feats, y, groups, settings)
+    assert p.shape == (9, 4) and np.allclose(p.sum(1), 1.0, atol=1e-5)
+    for take in (0, 4, 8):
+        fresh = torch.nn.Linear(12, 4)
+        keep = torch.from_numpy(groups != take)
+        _fit_head(fresh, feats[keep], y[keep], settings)
+        with torch.no_grad():
+            expected = torch.softmax(fresh(feats[take:take + 1]), -1)[0].numpy()
+        np.testing.assert_allclose(p[take], expected, atol=0.03)
+    assert p[8].argmax() == 0 and list(p[3:8].argmax(1)) == list(y_takes[3:8])  # label 1's, label 2's others

@@ -285,3 +285,45 @@ def test_the_whole_windows_choice_takes_its_share_of_the_cnns_gesture_say_and_ne
     plain = TemplateBlend(_Fixed([0.1, 0.5, 0.4]), 1, whole, [0, 1], 3, weight=0.5, tau=0.2).eval()
     with torch.no_grad():
         assert plain(x).numpy()[0] == pytest.approx([0.5 * 0.1 + 0.5, 0.25, 0.2], abs=1e-4)  # none asked: as before
+
+
+def test_the_whole_windows_parts_are_weighed_for_the_person_by_how_they_name_the_takes_left_out():
+    """Two gestures that are one movement at two sizes: the templates (each window z-normalised)
+    cannot tell them apart, the members (one scale for all the takes) can; the templates' share
+    shrinks for such a person, and stays as set for one take each or with the weighing off."""
+    from dataclasses import replace
+
+    from training.templates import weigh_parts, whole_rockets
+    from training.train import TrainSettings
+
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 1, 64, dtype=np.float32)
+
+    def takes(hz, size, n):
+        return [np.stack([size * np.sin(2 * np.pi * hz * t + rng.uniform(0, 0.5)) + rng.normal(0, 0.05, 64),
+                          rng.normal(0, 0.05, 64)]) for _ in range(n)]
+
+    whole = np.stack(takes(5, 1.0, 4) + takes(5, 3.0, 4) + takes(2, 1.0, 4)).astype(np.float32)
+    y = np.repeat([0, 1, 2], 4)
+    labels = ["small", "big", "slow", "rest"]
+    settings = TrainSettings(seed=0, threads=1)
+
+    def blend(whole, y, settings):
+        rockets = whole_rockets(whole, y, labels, settings)
+        picked = [i for i in range(len(y)) if (y[:i] == y[i]).sum() < settings.templates_per_gesture]
+        out = TemplateBlend(torch.nn.Identity(), 0, whole[picked], [int(y[i]) for i in picked], len(labels),
+                            settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share,
+                            settings.whole_identity, labels.index("rest"))
+        weigh_parts(out, whole, y, picked, settings.part_weight_per_left_out)
+        return out
+
+    weighed = blend(whole, y, settings)
+    named = weighed.card["left_out_named"]
+    assert weighed.card["left_out_takes"] == 12 and set(named) == {"templates", "augmented", "plain"}
+    assert named["templates"] <= 0.75 and min(named["augmented"], named["plain"]) >= 0.9
+    assert weighed.rocket_share > 0.9 and weighed.card["rocket_share"] == weighed.rocket_share
+    assert 0 < weighed.rockets.share < 1
+    off = blend(whole, y, replace(settings, part_weight_per_left_out=0.0))
+    assert off.rocket_share == pytest.approx(2 / 3) and off.rockets.share == 0.5 and "left_out_named" not in off.card
+    once = blend(whole[::4], y[::4], settings)  # one take each: nothing to leave out
+    assert once.rocket_share == pytest.approx(2 / 3) and "left_out_named" not in once.card

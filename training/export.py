@@ -208,6 +208,11 @@ def _templates(m: dict | None) -> list[str]:
              f"head, {m['plain_share']:.2g} of the members' say" if m.get("plain_members") else "")
     rockets = (f" and {m['rocket_members']} random-convolution members on the whole window "
                f"({m['rocket_share']:.2g} of its share{plain})" if m.get("rocket_members") else "")
+    weighed = m.get("left_out_named")
+    if weighed and rockets:
+        named = ", ".join(f"{part} {a:.2f}" for part, a in weighed.items())
+        rockets += (f", shares weighed for this person by how each part named the {m['left_out_takes']} gesture "
+                    f"takes left out one at a time ({named})")
     identity = (f"; {m['identity']:g} of the CNNs' say for the gestures goes by the whole window's choice among "
                 "them (rest stays the CNNs')" if m.get("identity") else "")
     return [f"- blended with {m['count']} of the takes as templates (the first {m['per_gesture']} of each "

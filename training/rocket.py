@@ -17,6 +17,8 @@ for continuous data of channels of unknown kind without repeats) and why not els
 
 from __future__ import annotations
 
+import copy
+from dataclasses import replace
 from itertools import combinations
 
 import numpy as np
@@ -139,9 +141,12 @@ class RocketMember(nn.Module):
         return self.head((self.ppv(x) - self.ppv_mean) / self.ppv_std)
 
 
-def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
+def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None, groups=None):
     """``settings.rocket_members`` members, each with its own kernels' channels and biases; its
-    head trained on ``settings.rocket_draws`` epochs' draws (:func:`_fit_head`)."""
+    head trained on ``settings.rocket_draws`` epochs' draws (:func:`_fit_head`). With ``groups``
+    (the take each drawn example comes from, the take itself its first row), each member also
+    keeps ``left_out``: each take's probabilities from its head fitted without that take's
+    examples (:func:`left_out_probabilities`)."""
     members, history = [], []
     first_seed, done = settings.members, settings.members * settings.max_epochs
     for m in range(settings.rocket_members):
@@ -150,7 +155,10 @@ def fit_rocket_members(x, y, labels, mean, std, draw, settings, progress=None):
         examples = [draw(rng) for _ in range(settings.rocket_draws)]
         xe = np.concatenate([e[0] for e in examples])
         ye = torch.from_numpy(np.concatenate([e[1] for e in examples]))
-        loss = _fit_head(net.head, _standardised_features(net, xe), ye, settings)
+        feats = _standardised_features(net, xe)
+        loss = _fit_head(net.head, feats, ye, settings)
+        if groups is not None:
+            net.left_out = left_out_probabilities(net.head, feats, ye, np.asarray(groups), settings)
         net.eval()
         members.append(net)
         if progress:
@@ -199,6 +207,31 @@ def _fit_head(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, settings) -
         return float(F.cross_entropy(head(feats), y, label_smoothing=settings.rocket_label_smoothing))
 
 
+LEFT_OUT_STEPS = 20
+"""L-BFGS iterations for a head refitted without one take's examples, started from the head fitted
+on all of them (the digits' 50 takes, a member of the whole window: the same 48 of 50 named right
+as with 100 iterations, in a fifth of the time)."""
+
+
+def left_out_probabilities(head: nn.Linear, feats: torch.Tensor, y: torch.Tensor, groups: np.ndarray,
+                           settings) -> np.ndarray:
+    """(takes, labels): each take's probabilities from a copy of ``head`` refitted without the
+    examples of that take (``groups``: the take each row of ``feats`` comes from, the take
+    itself its first row), from ``head``'s weights, ``LEFT_OUT_STEPS`` iterations at most. The
+    member's kernels and its features' standardisation stay those of all the takes."""
+    takes = int(groups.max()) + 1
+    quick = replace(settings, rocket_steps=LEFT_OUT_STEPS)
+    out = np.zeros((takes, head.out_features), dtype=np.float32)
+    for take in range(takes):
+        rows = groups == take
+        refit = copy.deepcopy(head)
+        _fit_head(refit, feats[torch.from_numpy(~rows)], y[torch.from_numpy(~rows)], quick)
+        first = int(np.flatnonzero(rows)[0])
+        with torch.no_grad():
+            out[take] = F.softmax(refit(feats[first:first + 1]), dim=-1)[0].numpy()
+    return out
+
+
 RIDGE_PENALTIES = np.logspace(-3, 3, 10)
 """The ridge head's penalties to choose from by leave-one-out error (as MiniRocket's RidgeClassifierCV)."""
 
@@ -242,11 +275,12 @@ def fit_plain_member(x: np.ndarray, y: np.ndarray, labels, mean, std, settings, 
                      scale: float) -> RocketMember:
     """A member fitted as MiniRocket is: on the takes as they are (no copies), half its kernels
     pooled over the valid part only (:func:`alternate_split`), a ridge head (:func:`fit_ridge_head`).
-    ``left_out`` (not exported): each take's label as the head fitted without that take names it
-    (the kernels and the features' standardisation stay those of all the takes)."""
+    ``left_out`` (not exported): each take's probabilities from the head fitted without that take
+    (its leave-one-out scores as logits; the kernels and the features' standardisation stay those
+    of all the takes)."""
     net, _ = _new_member(x, labels, mean, std, settings, seed, alternate=True)
     _, loo = fit_ridge_head(net.head, _standardised_features(net, x), torch.as_tensor(y), scale)
-    net.left_out = loo.argmax(1).numpy()
+    net.left_out = F.softmax(scale * loo, dim=1).float().numpy()
     return net.eval()
 
 

@@ -72,6 +72,17 @@ class TrainSettings:
     """Their ridge scores (+1 / -1 targets) times this are their logits."""
     whole_rocket_share: float = 2 / 3
     """Their share of the whole window's say (``template_weight``), the templates' the rest."""
+    part_weight_per_left_out: float = 10.0
+    """Takes alone, 2 or more takes of a gesture: the whole window's parts (templates, members on
+    augmented takes, the one fitted as MiniRocket is) weighed for the person, each part's share
+    times exp(this x its share of the takes named right when left out)
+    (training.templates.weigh_parts); 0: the shares above for everyone. On the validation parts
+    (a /tmp replay of the parts' probabilities and of their takes left out, seeds 0-2; the earable's
+    six sessions at 2 takes, seed 0) 0 / 2 / 5 / 10 / 20 / 40 gave the Wiimote 0.589 / 0.600 / 0.600
+    / 0.644 / 0.600 / 0.556 at two takes and 0.717 / 0.717 / 0.717 / 0.750 / 0.767 / 0.800 at three,
+    BasicMotions 0.979 -> 1.000 at two (1.000 at three and five throughout), the digits 0.956 /
+    0.954 / 0.954 / 0.958 / 0.953 / 0.938 at two and 0.970 / 0.964 at three and five within 0.002
+    up to 20, the earable 1.000 throughout: 10, no figure below 0's (benchmarks/README.md)."""
     whole_identity: float = 0.5
     """Takes alone: of the CNN's say for the gestures (all but its rest), the share that goes by the
     whole window's choice among them (training.templates.TemplateBlend); 0: the CNN's own. The

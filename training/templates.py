@@ -190,7 +190,50 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
                           settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share,
                           settings.whole_identity, rest).eval()
     blend.card["per_gesture"] = settings.templates_per_gesture
+    takes = [i for i in range(n_takes) if y[i] != rest]  # the rows the whole window's members were fitted on
+    weigh_parts(blend, x[takes], y[takes], [takes.index(i) for i in picked], settings.part_weight_per_left_out)
     return blend
+
+
+def weigh_parts(blend: TemplateBlend, x: np.ndarray, y: np.ndarray, picked: list[int], per_left_out: float) -> None:
+    """The whole window's say shared among its parts — the templates, the members fitted on
+    augmented takes, the ones fitted as MiniRocket is — for this person: each part's default share
+    (1 - ``whole_rocket_share``; ``whole_rocket_share`` x (1 - ``whole_plain_share``);
+    ``whole_rocket_share`` x ``whole_plain_share``: a third each) times exp(``per_left_out`` x the
+    share of the gesture takes it names right with that take left out), normalised. Which part is
+    strongest differs by person and sensor (on the validation parts: the Wiimote's single channel
+    the MiniRocket-style one, 0.56-0.75 against 0.475-0.62; the digits the templates and the
+    augmented members; BasicMotions both kinds of members, the templates far behind), and the takes
+    left out say so too (benchmarks/README.md). Only takes of gestures with 2 or more (a single
+    take left out leaves its gesture nothing); none such (one take each), or no members' figures:
+    the defaults. ``x``, ``y``: the gesture takes as :func:`takes_rockets` fitted them; ``picked``:
+    which of them are the templates. Sets ``blend.rocket_share`` and the members' ``share``, and
+    the card's figures."""
+    rockets = blend.rockets
+    said = getattr(rockets, "left_out", None)
+    kept = np.bincount(y)[y] >= 2
+    if not per_left_out or said is None or not kept.any():
+        return
+    with torch.no_grad():
+        dist = dtw(blend._points(torch.from_numpy(np.ascontiguousarray(x[:, blend.n_cnn:]))), blend.templates,
+                   {name: getattr(blend, f"warping_{name}") for name in blend.warping}).numpy()
+    dist[picked, np.arange(len(picked))] = np.inf  # a take is not its own template
+    template_of = np.array([int(y[i]) for i in picked])
+    named = {"templates": template_of[dist.argmin(1)]} | {part: p.argmax(1) for part, p in said.items()}
+    accuracy = {part: float((pred[kept] == y[kept]).mean()) for part, pred in named.items()}
+    plain = said.get("plain") is not None
+    prior = {"templates": 1.0 - blend.rocket_share,
+             "augmented": blend.rocket_share * (1.0 - rockets.share if plain else 1.0),
+             **({"plain": blend.rocket_share * rockets.share} if plain else {})}
+    top = max(accuracy.values())
+    weight = {part: prior[part] * np.exp(per_left_out * (accuracy[part] - top)) for part in prior}
+    total = sum(weight.values())
+    blend.rocket_share = float(1.0 - weight["templates"] / total)
+    if plain:
+        rockets.share = float(weight["plain"] / (weight["plain"] + weight["augmented"]))
+    blend.card.update(rocket_share=blend.rocket_share, plain_share=float(getattr(rockets, "share", 0.0)),
+                      left_out_named={part: round(a, 3) for part, a in accuracy.items()},
+                      left_out_takes=int(kept.sum()))
 
 
 def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings) -> nn.Module | None:
@@ -210,7 +253,7 @@ def left_out(rockets: nn.Module | None, y: np.ndarray, labels: list[str]) -> dic
     plain = getattr(rockets, "plain", None)
     if not plain:
         return None
-    named = plain[0].left_out
+    named = plain[0].left_out.argmax(1)
     counts = np.bincount(y, minlength=len(labels))
     kept = counts[y] >= 2
     if not kept.any():
@@ -277,8 +320,16 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
         more = augment(np.repeat(whole, copies, 0), names, std, rng, AugmentSettings(), [])
         return np.concatenate([whole, more]), np.concatenate([y, np.repeat(y, copies)])
 
-    members, _ = fit_rocket_members(whole, y, labels, mean, std, draw, own)
+    # each take's examples (itself, then its copies), to leave out together: only when some gesture
+    # has a take to spare (training.templates.weigh_parts)
+    groups = (np.concatenate([np.arange(len(whole)), np.repeat(np.arange(len(whole)), copies)])
+              if settings.part_weight_per_left_out and np.bincount(y).max() >= 2 else None)
+    members, _ = fit_rocket_members(whole, y, labels, mean, std, draw, own, groups=groups)
     plain = [fit_plain_member(whole, y, labels, mean, std, own, own.members + settings.whole_rockets + i,
                               settings.whole_plain_scale) for i in range(settings.whole_plain)]
     merged = MergedMembers(members).eval()
-    return WholeMembers(merged, plain, settings.whole_plain_share).eval() if plain else merged
+    out = WholeMembers(merged, plain, settings.whole_plain_share).eval() if plain else merged
+    out.left_out = ({"augmented": np.mean([m.left_out for m in members], axis=0)}
+                    | ({"plain": np.mean([m.left_out for m in plain], axis=0)} if plain else {})
+                    if groups is not None else None)
+    return out
