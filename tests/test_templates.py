@@ -191,6 +191,9 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     said = summary["left_out"]  # 4 takes of each of 3 gestures, each left out in turn
     wrong = sum(n for row in said["confused"].values() for n in row.values())
     assert said["takes"] == 12 and said["named"] == 12 - wrong
+    assert ("1 of them fitted as MiniRocket is, on the takes as they are with a ridge head, 0.5 of the members' "
+            "say), shares weighed for this person by how each part named the 12 gesture takes left out one at a "
+            "time (templates ") in card  # three distinct gestures: each part names them all, the thirds stay
     assert ("- each gesture take left out in turn: the model's MiniRocket-style part, refitted without it, "
             f"named {said['named']} of 12") in card
     # the runtime's features of a take are what training saw; the exported model scores new takes
@@ -293,7 +296,7 @@ def test_the_whole_windows_parts_are_weighed_for_the_person_by_how_they_name_the
     shrinks for such a person, and stays as set for one take each or with the weighing off."""
     from dataclasses import replace
 
-    from training.templates import weigh_parts, whole_rockets
+    from training.templates import whole_rockets, with_templates
     from training.train import TrainSettings
 
     rng = np.random.default_rng(3)
@@ -308,14 +311,9 @@ def test_the_whole_windows_parts_are_weighed_for_the_person_by_how_they_name_the
     labels = ["small", "big", "slow", "rest"]
     settings = TrainSettings(seed=0, threads=1)
 
-    def blend(whole, y, settings):
+    def blend(whole, y, settings):  # no CNN channels: the rows are the whole windows alone
         rockets = whole_rockets(whole, y, labels, settings)
-        picked = [i for i in range(len(y)) if (y[:i] == y[i]).sum() < settings.templates_per_gesture]
-        out = TemplateBlend(torch.nn.Identity(), 0, whole[picked], [int(y[i]) for i in picked], len(labels),
-                            settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share,
-                            settings.whole_identity, labels.index("rest"))
-        weigh_parts(out, whole, y, picked, settings.part_weight_per_left_out)
-        return out
+        return with_templates(torch.nn.Identity(), whole, y, len(y), 0, labels, settings, rockets)
 
     weighed = blend(whole, y, settings)
     named = weighed.card["left_out_named"]

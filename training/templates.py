@@ -144,10 +144,14 @@ class TemplateBlend(nn.Module):
     def _points(self, whole: torch.Tensor) -> torch.Tensor:
         return z_normalised(whole @ self.to_points)
 
+    def template_distances(self, x: torch.Tensor) -> torch.Tensor:
+        """(n, T): each window's warping distance to each template."""
+        return dtw(self._points(x[:, self.n_cnn:]), self.templates,
+                   {name: getattr(self, f"warping_{name}") for name in self.warping})
+
     def template_probabilities(self, x: torch.Tensor) -> torch.Tensor:
         """(n, K): a softmax over the gestures of -(nearest / nearest of all - 1) / tau."""
-        dist = dtw(self._points(x[:, self.n_cnn:]), self.templates,
-                   {name: getattr(self, f"warping_{name}") for name in self.warping})
+        dist = self.template_distances(x)
         nearest = (dist[:, :, None] + self.class_mask[None]).amin(1)  # (n, K)
         relative = (nearest + 1e-6) / (nearest.amin(1, keepdim=True) + 1e-6)
         return F.softmax(-(relative - 1.0) / self.tau, dim=1)
@@ -215,8 +219,7 @@ def weigh_parts(blend: TemplateBlend, x: np.ndarray, y: np.ndarray, picked: list
     if not per_left_out or said is None or not kept.any():
         return
     with torch.no_grad():
-        dist = dtw(blend._points(torch.from_numpy(np.ascontiguousarray(x[:, blend.n_cnn:]))), blend.templates,
-                   {name: getattr(blend, f"warping_{name}") for name in blend.warping}).numpy()
+        dist = blend.template_distances(torch.from_numpy(np.ascontiguousarray(x))).numpy()
     dist[picked, np.arange(len(picked))] = np.inf  # a take is not its own template
     template_of = np.array([int(y[i]) for i in picked])
     named = {"templates": template_of[dist.argmin(1)]} | {part: p.argmax(1) for part, p in said.items()}
@@ -329,7 +332,9 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
                               settings.whole_plain_scale) for i in range(settings.whole_plain)]
     merged = MergedMembers(members).eval()
     out = WholeMembers(merged, plain, settings.whole_plain_share).eval() if plain else merged
-    out.left_out = ({"augmented": np.mean([m.left_out for m in members], axis=0)}
-                    | ({"plain": np.mean([m.left_out for m in plain], axis=0)} if plain else {})
-                    if groups is not None else None)
+    out.left_out = None  # each part's probabilities for the takes left out (training.templates.weigh_parts)
+    if groups is not None:
+        out.left_out = {"augmented": np.mean([m.left_out for m in members], axis=0)}
+        if plain:
+            out.left_out["plain"] = np.mean([m.left_out for m in plain], axis=0)
     return out
