@@ -662,3 +662,23 @@ def test_what_hmi_train_says_of_look_alike_gestures():
     assert "nod taken for shake (2), tap taken for nod (1): these look alike" in mixed
     assert mixed.endswith("record those gestures more distinctly (bigger, or another movement), or more takes "
                           "of them, and train again")
+
+
+def test_augmented_takes_are_read_along_their_warped_time_as_interpolation_reads_them():
+    from training.augment import AugmentSettings, _at, augment
+
+    rng = np.random.default_rng(7)
+    values = rng.normal(size=(5, 3, 40)) * 50
+    at = np.sort(rng.uniform(0, 39, (5, 3, 64)), axis=-1)
+    at[..., 0], at[..., -1] = 0.0, 39.0  # the ends themselves
+    expected = np.array([[np.interp(at[i, k], np.arange(40), values[i, k]) for k in range(3)] for i in range(5)])
+    assert np.array_equal(_at(values, at), expected)  # to the bit
+
+    only_warp = AugmentSettings(rotation_rad=0.0, amplitude=(1.0, 1.0), noise=0.0, tremor=0.0)
+    ramp = np.tile(np.linspace(-1, 1, 64, dtype=np.float32), (20, 2, 1))
+    out = augment(ramp, ("a", "b"), np.ones(2, np.float32), np.random.default_rng(0), only_warp, [])
+    assert np.array_equal(out[..., [0, -1]], ramp[..., [0, -1]])  # a take starts and ends where it did
+    assert (np.diff(out, axis=-1) >= 0).all()  # time warped, never turned back
+    assert np.abs(out - ramp).max() > 0.05  # and warped
+    again = augment(ramp, ("a", "b"), np.ones(2, np.float32), np.random.default_rng(0), only_warp, [])
+    assert np.array_equal(out, again)  # seeded

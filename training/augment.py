@@ -40,21 +40,19 @@ def triplets(names: tuple[str, ...]) -> list[list[int]]:
 
 def augment(x: np.ndarray, names: tuple[str, ...], std: np.ndarray, rng: np.random.Generator,
             s: AugmentSettings, rate_channels: list[int]) -> np.ndarray:
-    n, c, length = x.shape
+    n, _, length = x.shape
     out = x.astype(np.float32).copy()
     if s.rotation_rad > 0:
         m = Rotation.from_rotvec(rng.normal(0, s.rotation_rad, (n, 3))).as_matrix().astype(np.float32)
         for trio in triplets(names):
             out[:, trio] = np.einsum("nij,njl->nil", m, out[:, trio])
     out *= rng.uniform(*s.amplitude, (n, 1, 1)).astype(np.float32)
-    if s.warp > 0:
-        grid = np.arange(length)
-        for i in range(n):
-            steps = np.clip(1 + rng.normal(0, s.warp, 6), 0.3, None)
-            knots = np.concatenate([[0.0], np.cumsum(steps)[:-1]])
-            warp = np.interp(np.linspace(0, 5, length), np.arange(6), knots)
-            warp = (warp - warp[0]) / (warp[-1] - warp[0]) * (length - 1)
-            out[i] = np.array([np.interp(warp, grid, out[i, k]) for k in range(c)])
+    if s.warp > 0:  # each example's speed profile: 6 knots, its points where the profile puts them
+        steps = np.clip(1 + rng.normal(0, s.warp, (n, 6)), 0.3, None)
+        knots = np.concatenate([np.zeros((n, 1)), np.cumsum(steps, axis=1)[:, :-1]], axis=1)
+        warp = _at(knots, np.broadcast_to(np.linspace(0, 5, length), (n, length)))
+        warp = (warp - warp[:, :1]) / (warp[:, -1:] - warp[:, :1]) * (length - 1)
+        out[:] = _at(out.astype(np.float64), np.broadcast_to(warp[:, None, :], out.shape))
     if s.tremor > 0 and rate_channels:
         phase = rng.uniform(0, 2 * np.pi, (n, 1, 1))
         cycles = rng.uniform(4, 8, (n, 1, 1)) * 2.0  # over a ~2 s gesture
@@ -62,3 +60,15 @@ def augment(x: np.ndarray, names: tuple[str, ...], std: np.ndarray, rng: np.rand
         out[:, rate_channels] += s.tremor * std[rate_channels][None, :, None] * wave * 10
     out += (rng.normal(0, s.noise, out.shape) * std[None, :, None]).astype(np.float32)
     return out
+
+
+def _at(values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``values`` (..., m) read at the fractional indices ``at`` (..., k, each in 0 … m - 1) along
+    the last axis, linearly: ``np.interp(at, np.arange(m), values)`` row by row, to the bit (the
+    same slope x offset + value, the last point itself), in one step for every row (the loop of
+    interp calls was a fifth of the budget case's training)."""
+    last = values.shape[-1] - 1
+    left = np.minimum(np.floor(at).astype(np.intp), last - 1)
+    below = np.take_along_axis(values, left, -1)
+    read = (np.take_along_axis(values, left + 1, -1) - below) * (at - left) + below
+    return np.where(at >= last, values[..., last:], read)
