@@ -162,6 +162,21 @@ def test_re_arming_on_a_pause_still_waits_for_the_gesture_to_be_done():
     assert len(events) == 2 and events[1] - events[0] >= 0.8 * 3.0  # not one every second
 
 
+def test_a_pause_inside_one_performance_begins_the_cycle_again_so_its_second_half_does_not_re_arm():
+    """A two-stroke gesture (2.5 s long, a short dip between its strokes), done every 3 s: the dip
+    comes sooner than 0.8 of the gesture after its event, so it is not the next performance; the
+    cycle begins again there, and the next event waits for the pause and the movement that follow
+    (waiting out the 0.8 instead fired a second event in the pause after the first performance)."""
+    t = np.round(np.arange(0, 10, 0.1), 1)
+    phase = np.round(t % 3.0, 1)
+    motion = np.where((phase < 0.8) | ((phase >= 1.0) & (phase < 1.8)), 10.0, 0.5)
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 2.5},
+                         dip_in_log_odds=True, pause=PAUSE)
+    events = [round(e.t_s, 1) for e in run_moving(post, t, np.full(len(t), 0.99), motion)]
+    assert len(events) == 4 and events[0] == 0.1  # one a performance, each 0.7 s into it (a window's step)
+    assert np.allclose(np.array(events[1:]) - [3.0, 6.0, 9.0], 0.75, atol=0.051)
+
+
 def test_the_contract_carries_re_arming_on_a_pause():
     def model(post):
         return SimpleNamespace(labels=["nod", "rest"], thresholds={"nod": 0.5},

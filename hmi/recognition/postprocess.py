@@ -133,8 +133,10 @@ class Hysteresis:
 
     With ``pause`` (:class:`PauseRearm`) and a window's ``motion`` given, re-arming reads the
     motion instead of the dip: a pause after the event, then a new movement, and the label
-    still winning ``pause.after_s`` into it (not before the same 0.8 of its duration). Without
-    motion (a model with no rate channel) the dip rule stays."""
+    still winning ``pause.after_s`` into it; sooner than the same 0.8 of its duration after the
+    last event, that was a pause inside one performance, and the cycle begins again from there
+    (a pause, a movement) rather than waiting for the 0.8. Without motion (a model with no rate
+    channel) the dip rule stays."""
 
     def __init__(self, release: float = 0.3, rearm_dip: float = 0.0,
                  durations_s: dict[str, float] | None = None, dip_in_log_odds: bool = False,
@@ -186,10 +188,15 @@ class Hysteresis:
         elif self._phase == "paused":
             if motion > self.pause.move * self._motion_peak:
                 self._phase, self._moved_at = "again", d.t_s
-        elif (d.label == self._active and d.t_s - self._moved_at >= self.pause.after_s
-              and d.t_s - self._since >= SAME_GESTURE_FRACTION * duration):
+        elif d.label == self._active and d.t_s - self._moved_at >= self.pause.after_s:
+            soon = d.t_s - self._since < SAME_GESTURE_FRACTION * duration
+            since = self._since
             self._start(d, self._level(p), motion)
-            return GestureEvent(d.t_s, d.label, d.confidence)
+            if not soon:
+                return GestureEvent(d.t_s, d.label, d.confidence)
+            # sooner than the gesture takes: a pause inside the same performance; the cycle begins
+            # again from here (waiting in it instead let the performance's second half re-arm)
+            self._since = since
         return None
 
     def _again(self, d: Decision, p: float) -> GestureEvent | None:
