@@ -189,14 +189,13 @@ class Hysteresis:
             if motion > self.pause.move * self._motion_peak:
                 self._phase, self._moved_at = "again", d.t_s
         elif d.label == self._active and d.t_s - self._moved_at >= self.pause.after_s:
-            soon = d.t_s - self._since < SAME_GESTURE_FRACTION * duration
-            since = self._since
-            self._start(d, self._level(p), motion)
-            if not soon:
+            last_event = self._since
+            self._start(d, self._level(p), motion)  # the cycle begins again from this movement
+            if d.t_s - last_event >= SAME_GESTURE_FRACTION * duration:
                 return GestureEvent(d.t_s, d.label, d.confidence)
-            # sooner than the gesture takes: a pause inside the same performance; the cycle begins
-            # again from here (waiting in it instead let the performance's second half re-arm)
-            self._since = since
+            # sooner than the gesture takes: a pause inside the same performance, no event (waiting
+            # out the 0.8 instead let the performance's second half re-arm); the last event's time kept
+            self._since = last_event
         return None
 
     def _again(self, d: Decision, p: float) -> GestureEvent | None:
