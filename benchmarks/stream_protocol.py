@@ -29,7 +29,7 @@ import numpy as np
 from protocol_settings import trained
 
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take, load_dataset
-from hmi.recognition.evaluation import match_events
+from hmi.recognition.evaluation import false_positive_kinds, match_events
 from hmi.recognition.postprocess import PostProcessor
 from hmi.recognition.recognizer import recognize_recording
 from training.train import TrainSettings
@@ -244,12 +244,16 @@ def _cover(a: float, b: float, train) -> str:
     return best
 
 
-def score(splits: list[Split], found, which: str) -> tuple[float, int, float]:
-    """Event F1, false triggers and the null minutes they were counted over, for one part."""
-    hits = false = missed = 0
+def score(splits: list[Split], found, which: str) -> tuple[float, int, float, int]:
+    """Event F1, false triggers, the null minutes they were counted over, and of the false
+    triggers those in unlabelled movement (``hmi evaluate``'s kind ``unlabelled``: inside no
+    gesture's start to 1 s after its end), for one part."""
+    hits = false = missed = in_null = 0
     for sp, dets in zip(splits, found):
         a, b = sp.part(which)
-        h, f, m, _ = match_events([d for d in dets if a <= d.t_s < b], sp.gestures(which))
+        events, truth = [d for d in dets if a <= d.t_s < b], sp.gestures(which)
+        h, f, m, _ = match_events(events, truth)
         hits, false, missed = hits + h, false + f, missed + m
+        in_null += false_positive_kinds(events, truth).count("unlabelled")
     p, r = hits / max(hits + false, 1), hits / max(hits + missed, 1)
-    return 2 * p * r / max(p + r, 1e-12), false, sum(sp.null_s(which) for sp in splits) / 60.0
+    return 2 * p * r / max(p + r, 1e-12), false, sum(sp.null_s(which) for sp in splits) / 60.0, in_null

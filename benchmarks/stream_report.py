@@ -47,21 +47,22 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
     """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
     pooled: dict[float, list[float]] = {}
     print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
-          f"{'report F1 (mean±sd)':>19s} {'FT (null min)':>14s} {'train s':>7s} {'KB':>5s} {'ms/win':>6s}"
+          f"{'report F1 (mean±sd)':>19s} {'FT/in null (null min)':>21s} {'train s':>7s} {'KB':>5s} {'ms/win':>6s}"
           "   peers on the report part")
     for k in takes:
         for name, streams in units.items():
             splits = sp.split_unit(streams, k)
             runs = [sp.ours(splits, seed, settings, post, as_streams, unlabelled) for seed in seeds]
             scored = {thr: [sp.score(splits, r[0][thr], "validation") for r in runs] for thr in sp.THRESHOLDS}
-            val = {thr: np.mean([f1 for f1, _, _ in v]) for thr, v in scored.items()}
-            val_ft = {thr: np.mean([ft for _, ft, _ in v]) for thr, v in scored.items()}
+            val = {thr: np.mean([s[0] for s in v]) for thr, v in scored.items()}
+            val_ft = {thr: (np.mean([s[1] for s in v]), np.mean([s[3] for s in v])) for thr, v in scored.items()}
             for thr, v in val.items():
                 pooled.setdefault(thr, []).append(v)
             rep = [sp.score(splits, r[0][None], "report") for r in runs]
             f1 = np.array([r[0] for r in rep])
+            ft, in_null = np.mean([r[1] for r in rep]), np.mean([r[3] for r in rep])
             line = (f"{name:>10s} {k:2d} {' '.join(f'{v:.3f}' for v in val.values()):>34s} "
-                    f"{f1.mean():11.3f} ± {f1.std():.3f} {np.mean([r[1] for r in rep]):5.1f} ({rep[0][2]:5.1f}) "
+                    f"{f1.mean():11.3f} ± {f1.std():.3f} {ft:5.1f}/{in_null:4.1f}  ({rep[0][2]:5.1f}) "
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {np.mean([r[3] for r in runs]):6.2f}  ")
             if with_peers:
                 for peer in sp.PEERS:
@@ -70,11 +71,12 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
                         line += " (no aeon: ./run peers)"
                         break
                     found, peer_ms = result
-                    pf1, pft, _ = sp.score(splits, found, "report")
-                    line += f" {peer} {pf1:.3f} FT {pft} ({peer_ms:.2f} ms);"
+                    pf1, pft, _, pnull = sp.score(splits, found, "report")
+                    line += f" {peer} {pf1:.3f} FT {pft}/{pnull} ({peer_ms:.2f} ms);"
             print(line, flush=True)
-            print(f"{'':>13s} false triggers on the validation part ({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "
-                  + ", ".join(f"{t:g}: {v:.1f}" for t, v in val_ft.items()), flush=True)
+            print(f"{'':>13s} false triggers / in null movement on the validation part "
+                  f"({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "
+                  + ", ".join(f"{t:g}: {ft:.1f}/{null:.1f}" for t, (ft, null) in val_ft.items()), flush=True)
     print("pooled validation F1 by threshold: " +
           ", ".join(f"{t:g}: {np.mean(v):.3f}" for t, v in pooled.items()))
     return pooled

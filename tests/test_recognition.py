@@ -136,6 +136,10 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
     assert row["stream"] == "stream00" and len(row["gestures"]) == result["events_true"]
     assert sum(d[3] for d in row["detections"]) == len(result["latencies_s"])  # the hits
     assert len(row["detections"]) == result["detections"]
+    kinds = [d[4] for d in row["detections"] if not d[3]]  # each false positive sorted by where it falls
+    assert {k: kinds.count(k) for k in result["false_positives"]} == result["false_positives"]
+    assert sum(result["false_positives"].values()) == result["detections"] - len(result["latencies_s"])
+    assert result["unlabelled_false_triggers_per_hour"] <= result["false_triggers_per_hour"]
     assert (tmp_path / "plots" / "timeline.png").exists()
     stream = dataset / "streams" / "stream00.csv"
     out = tmp_path / "events.csv"
@@ -526,7 +530,7 @@ def test_match_events_known_answer():
     a gesture of its label from its start to 1 s after its end, the first one only."""
     from types import SimpleNamespace as Ev
 
-    from hmi.recognition.evaluation import match_events
+    from hmi.recognition.evaluation import false_positive_kinds, match_events
 
     truth = [(1.0, 2.0, "nod"), (5.0, 6.0, "shake"), (9.0, 10.0, "nod")]
     events = [Ev(t_s=2.5, label="nod"),    # hit: within 1 s after the end
@@ -537,6 +541,11 @@ def test_match_events_known_answer():
     hits, false, misses, latencies = match_events(events, truth)
     assert (hits, false, misses) == (1, 4, 2)
     assert latencies == [pytest.approx(0.5)]
+    # where each false positive falls: the next nod 0.5 s after a found one's end is "again"
+    # while it lies in that one's window; a nod inside the shake is a look-alike
+    assert false_positive_kinds(events, truth) == [None, "again", "other_gesture", "unlabelled", "unlabelled"]
+    overlapping = [(1.0, 2.0, "nod"), (2.5, 3.5, "nod")]
+    assert false_positive_kinds([Ev(t_s=2.0, label="nod"), Ev(t_s=2.7, label="nod")], overlapping) == [None, "again"]
 
 
 def test_a_gesture_with_a_single_take_gets_a_larger_ensemble():

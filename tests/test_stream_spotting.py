@@ -245,9 +245,11 @@ def test_the_stream_protocol_splits_in_time_and_scores_as_hmi_evaluate_does():
     assert val and rep and set(val).isdisjoint(rep) and len(val) + len(rep) == len(truth) - 6
     hit = [sp.Detection(g[1] + 0.5, g[2]) for g in rep[:3]]  # within 1 s of the end
     late = [sp.Detection(rep[3][1] + 1.5, rep[3][2])]  # too late: a false trigger and a miss
-    f1, false, null_min = sp.score([split], [hit + late], "report")
+    f1, false, null_min, in_null = sp.score([split], [hit + late], "report")
     p, r = 3 / 4, 3 / len(rep)
-    assert f1 == pytest.approx(2 * p * r / (p + r)) and false == 1
+    assert f1 == pytest.approx(2 * p * r / (p + r)) and false == 1 and in_null == 1
+    look_alike = [sp.Detection(rep[0][0] + 0.5, "a" if rep[0][2] != "a" else "b")]  # inside another gesture
+    assert sp.score([split], [hit + late + look_alike], "report")[1:4:2] == (2, 1)
     assert null_min == pytest.approx(split.null_s("report") / 60)
 
 

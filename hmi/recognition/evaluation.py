@@ -6,7 +6,9 @@ detection is a hit when it names a labelled gesture and falls between its start 
 after its end, and only the first detection of a gesture counts (a second one is a false
 positive); false triggers per hour count false detections in the streams' rest time and
 every detection in the rest and activity recordings (``rest`` takes), over both their
-durations; latency is detection time minus the gesture's end.
+durations; each false positive is also sorted by where it falls (a gesture found again, inside
+another gesture, or in unlabelled movement), and false triggers per hour counted again for the
+last kind alone; latency is detection time minus the gesture's end.
 """
 
 from __future__ import annotations
@@ -67,6 +69,24 @@ def match_events(events, truth) -> tuple[int, int, int, list[float]]:
     return hits, len(events) - hits, matched.count(False), latencies
 
 
+FALSE_POSITIVE_KINDS = ("again", "other_gesture", "unlabelled")
+"""Where a false positive falls (:func:`false_positive_kinds`)."""
+
+
+def false_positive_kinds(events, truth) -> list[str | None]:
+    """For each detection, None when it hits a gesture, else where the false positive falls:
+    ``again`` (within a gesture of its label, from its start to 1 s after its end, already found),
+    ``other_gesture`` (only within gestures of other labels: a look-alike taken for one) or
+    ``unlabelled`` (within no gesture: a false trigger in the person's other movement)."""
+    found, _ = _matches(events, truth)
+    kinds: list[str | None] = []
+    for ev, k in zip(events, found):
+        near = [label for start, end, label in truth if start <= ev.t_s <= end + MATCH_AFTER_END_S]
+        kinds.append(None if k is not None else "again" if ev.label in near
+                     else "other_gesture" if near else "unlabelled")
+    return kinds
+
+
 def _matches(events, truth) -> tuple[list[int | None], list[bool]]:
     """For each detection the gesture it hits (None: a false positive), and which gestures were
     found."""
@@ -90,6 +110,7 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
     if not data.streams and not rest_takes:
         return {}
     tp = fp = fn = 0
+    kinds_count = dict.fromkeys(FALSE_POSITIVE_KINDS, 0)
     rest_s, latencies = 0.0, []
     recorded_fp, recorded_s = 0, 0.0
     for rec in rest_takes:  # rest and activity recordings: every detection is a false trigger
@@ -103,16 +124,22 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         truth = [e for e in stream.events if e[2] != REST]
         hits, false, missed, delays = match_events(events, truth)
         found, matched = _matches(events, truth)
+        kinds = false_positive_kinds(events, truth)
+        for kind in kinds:
+            if kind is not None:
+                kinds_count[kind] += 1
         timeline.append({
             "stream": stream.name, "duration_s": round(float(rec.t_s[-1] - rec.t_s[0]), 2),
             "gestures": [[round(a, 3), round(b, 3), lab, bool(m)] for (a, b, lab), m in zip(truth, matched)],
             "detections": [[round(ev.t_s, 3), ev.label, round(float(getattr(ev, "confidence", 0.0)), 3),
-                            k is not None] for ev, k in zip(events, found)]})
+                            k is not None, kind or "hit"] for ev, k, kind in zip(events, found, kinds)]})
         tp, fp, fn = tp + hits, fp + false, fn + missed
         latencies += delays
         busy = sum(end - start for start, end, _ in truth)
         rest_s += max(rec.t_s[-1] - rec.t_s[0] - busy, 0.0)
-    result = {"false_triggers_per_hour": (fp + recorded_fp) / max((rest_s + recorded_s) / 3600.0, 1e-9),
+    hours = max((rest_s + recorded_s) / 3600.0, 1e-9)
+    result = {"false_triggers_per_hour": (fp + recorded_fp) / hours,
+              "unlabelled_false_triggers_per_hour": (kinds_count["unlabelled"] + recorded_fp) / hours,
               "rest_recordings_s": recorded_s, "rest_recordings_false_triggers": recorded_fp}
     if not data.streams:
         return result
@@ -122,12 +149,18 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
             "event_f1": 2 * precision * recall / max(precision + recall, 1e-12), **result,
             "latency_p50_s": float(np.median(latencies)) if latencies else None,
             "latencies_s": [round(v, 3) for v in latencies],
-            "events_true": tp + fn, "detections": tp + fp, "timeline": timeline}
+            "events_true": tp + fn, "detections": tp + fp, "false_positives": kinds_count,
+            "timeline": timeline}
+
+
+TIMELINE_MARKERS = (("hit", "o", "hit"), ("again", "x", "found again"),
+                    ("other_gesture", "P", "inside another gesture"), ("unlabelled", "^", "unlabelled movement"))
 
 
 def plot_timeline(result: dict, folder: str) -> str:
     """Each stream's labelled gestures (bars: filled when found, hatched when missed) against the
-    detections (a dot when it hit, a cross when false), label names written beside them."""
+    detections (a dot when it hit; when false, a cross for a gesture found again, a plus inside
+    another gesture, a triangle in unlabelled movement), label names written beside them."""
     plt = pyplot()
     rows = result["timeline"]
     fig, axes = plt.subplots(len(rows), 1, figsize=(12, 1.6 * len(rows) + 0.6), squeeze=False)
@@ -136,10 +169,9 @@ def plot_timeline(result: dict, folder: str) -> str:
             ax.axvspan(a, b, ymin=0.1, ymax=0.5, facecolor="0.6" if found else "none",
                        edgecolor="0.2", hatch=None if found else "//")
             ax.text(a, 0.05, lab, fontsize=6)
-        hit = [d for d in row["detections"] if d[3]]
-        false = [d for d in row["detections"] if not d[3]]
-        ax.plot([d[0] for d in hit], [0.75] * len(hit), "o", color="k", label="hit")
-        ax.plot([d[0] for d in false], [0.75] * len(false), "x", color="k", label="false")
+        for kind, marker, name in TIMELINE_MARKERS:
+            times = [d[0] for d in row["detections"] if d[4] == kind]
+            ax.plot(times, [0.75] * len(times), marker, color="k", label=name)
         for d in row["detections"]:
             ax.text(d[0], 0.85, d[1], fontsize=6, rotation=45)
         ax.set(xlim=(0, row["duration_s"]), ylim=(0, 1.1), yticks=[], title=row["stream"])
