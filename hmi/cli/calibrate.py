@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
+from hmi.calibration import GIMBAL_MOUNTING_NAMES
 from hmi.cli.args import add_sensor_option, count_bits, local_gravity, positive_seconds
 from hmi.errors import CalibrationError
 from hmi.files import check_output
@@ -122,7 +122,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--mag", metavar="REC.csv", help="run-time rotation recording")
     p.add_argument("--gimbal", nargs=3, action="append", default=[],
                    metavar=("MOUNTING", "REC.csv", "ENC.csv"),
-                   help=f"motorised gimbal runs, mountings {', '.join(GIMBAL_MOUNTINGS)}")
+                   help=f"motorised gimbal runs, mountings {', '.join(GIMBAL_MOUNTING_NAMES)}")
     add_sensor_option(p)
     p.add_argument("--out", required=True, metavar="FOLDER")
     p.add_argument("--force", action="store_true", help="replace a report already in FOLDER")
@@ -135,7 +135,7 @@ def add_parsers(sub) -> None:
     rig.add_argument("--sensor", type=int, default=1, help="which simulated WISP (default 1)")
     rig.add_argument("--orientation", type=int, default=0, choices=range(18), metavar="0-17",
                      help="pendulum: the gimbal's locked orientation")
-    rig.add_argument("--mounting", choices=tuple(GIMBAL_MOUNTINGS), default="z-up",
+    rig.add_argument("--mounting", choices=GIMBAL_MOUNTING_NAMES, default="z-up",
                      help="gimbal: which axis points up")
     rig.add_argument("--feedback", action="store_true",
                      help="hand: follow live coverage feedback (aim until within a degree)")
