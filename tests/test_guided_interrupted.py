@@ -10,6 +10,15 @@ from hmi.cli import main
 from hmi.simulator import guided_users
 
 
+@pytest.fixture(autouse=True)
+def ctrl_c_raises():
+    """Python's own Ctrl-C handler, whatever the suite was started under: a shell's background job
+    starts with SIGINT ignored, and then the raised signal would do nothing."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 def interrupt_at(factory, seconds: float):
     """``factory`` with its source's poll sending this process SIGINT once the samples reach
     ``seconds`` of the session."""
