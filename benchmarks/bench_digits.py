@@ -1,7 +1,8 @@
 """The gesture trainer on real data (isolated takes), beside MiniRocket, MultiRocket-Hydra and
 1-NN DTW on identical splits.
 
-    .venv/bin/python benchmarks/bench_digits.py [--takes 5 3 2 1] [--seeds 0 1 2] [--data DIR] [--as-recorded]
+    .venv/bin/python benchmarks/bench_digits.py [--takes 5 3 2 1] [--seeds 0 1 2] [--data DIR]
+        [--as-recorded] [--command]
     ./run peers   (this benchmark with the peers, in an environment of its own)
 
 Data: ../shared/data/android-imu-digits (one person, ten air-drawn digits, 50 takes each). For k
@@ -12,7 +13,8 @@ each digit) the report part, for ours (mean ± sd over the seeds) and the peers 
 ONNX export) then the exported model under onnxruntime; peers (aeon 1.6, a benchmark-only
 dependency: it pins numpy below the project's, so ``./run peers`` runs this in a separate
 environment) on accelerometer + gyroscope resampled to 128 points. Also: training time, model
-size, and inference per window on one thread (p50, p99). The first trainer recipe was chosen
+size, and inference per window on one thread (p50, p99); with --command, `hmi train` itself timed on
+the budget case (10 digits x 5 takes), its imports and export included. The first trainer recipe was chosen
 looking at all later takes of this set (before this protocol): its report figures are
 development figures, not held-out ones.
 """
@@ -23,6 +25,10 @@ import argparse
 import glob
 import os
 import re
+import subprocess
+import sys
+import tempfile
+import time
 
 import numpy as np
 import takes_protocol
@@ -54,6 +60,27 @@ def load_digits(folder: str, as_recorded: bool = False) -> dict[str, list[Record
     return {d: [r for _, r in sorted(v, key=lambda item: item[0])] for d, v in takes.items()}
 
 
+def time_command(digits: dict[str, list[Recording]], k: int) -> None:
+    """``hmi train`` run as a command on the first ``k`` takes of each digit, written in the
+    layout it reads (``<label>/*.csv``): its wall time and the fit's own figure."""
+    with tempfile.TemporaryDirectory() as folder:
+        for digit, takes in digits.items():
+            os.makedirs(os.path.join(folder, "data", digit))
+            for i, rec in enumerate(takes[:k]):
+                table = np.column_stack([rec.t_s, rec.x])
+                np.savetxt(os.path.join(folder, "data", digit, f"take{i}.csv"), table, delimiter=",",
+                           fmt="%.6g", header=",".join(("t_s", *rec.channels)), comments="")
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "hmi", "train", "--data", os.path.join(folder, "data"),
+                               "--out", os.path.join(folder, "m.onnx")], capture_output=True, text=True)
+        wall_s = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise SystemExit(f"hmi train failed: {done.stderr.strip().splitlines()[-1:]}")
+    fit = next((line for line in done.stdout.splitlines() if "train accuracy" in line), "")
+    print(f"hmi train, the command ({len(digits)} digits x {k} takes, its default two threads): "
+          f"{wall_s:.1f} s wall; it said: {fit.strip()}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -63,6 +90,10 @@ def main() -> None:
     parser.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
                         help="training settings to try on the validation part")
     parser.add_argument("--as-recorded", action="store_true", help=AS_RECORDED)
+    parser.add_argument("--command", action="store_true",
+                        help="also time `hmi train` itself, the command as a therapist runs it (its "
+                             "imports, reading the takes, the fit, the export and its check), on the "
+                             "budget case: the first 5 takes of each digit")
     args = parser.parse_args()
     if not glob.glob(os.path.join(args.data, "digit*.csv")):
         raise SystemExit(f"no digit*.csv takes in {os.path.abspath(args.data)}: give the "
@@ -72,6 +103,8 @@ def main() -> None:
           f"seeds {args.seeds}")
     channels = next(iter(digits.values()))[0].channels
     run_units({"digits": digits}, channels, args.takes, args.seeds, settings_from(args.set))
+    if args.command:
+        time_command(digits, 5)
     if not takes_protocol.peers_available():
         print("peers skipped: aeon is not installed here (it pins numpy below the project's); "
               "`./run peers` runs this benchmark in an environment of its own with them")

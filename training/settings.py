@@ -10,7 +10,15 @@ from dataclasses import dataclass
 class TrainSettings:
     members: int | None = None
     """CNN members; None (with ``rocket_members`` None): :func:`plan_members` decides."""
-    max_epochs: int = 120
+    max_epochs: int = 90
+    """A CNN member's epochs (its cosine schedule's length; early stopping may end it sooner).
+    90 instead of 120 (2026-12-25): the budget case's CNNs are two thirds of its training, and
+    `hmi train` as a command took 27-33 s with 120 (benchmarks/README.md). On the validation
+    parts (seeds 0-2) 120 / 90 gave the Wiimote 0.583 / 0.633 / 0.733 -> 0.592 / 0.633 / 0.733 at
+    1 / 2 / 3 takes, BasicMotions 1.000 throughout, the digits 0.914 / 0.960 / 0.970 / 0.967 ->
+    0.914 / 0.960 / 0.968 / 0.965 at 1 / 2 / 3 / 5 (one or two takes of about 700), the earable's
+    six sessions 1.000 at one and two takes, its streams at two takes (pooled F1) 0.955 -> 0.956 at
+    0.7 and 0.898 -> 0.909 at 0.9."""
     patience: int = 30
     lr: float = 3e-3
     weight_decay: float = 1e-2
