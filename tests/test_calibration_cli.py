@@ -377,3 +377,11 @@ def test_calibration_outputs_are_checked_before_any_work(rig_files, tmp_path, ca
     with pytest.raises(SystemExit) as stop:
         run(capsys, "calibrate", "accel", f / "fix.csv", "--gravity", "nan", "--out", cal)
     assert stop.value.code == 2 and "local gravity" in capsys.readouterr().err
+
+
+def test_the_command_line_offers_the_gimbal_mountings_the_fit_and_the_rig_know():
+    from hmi.calibration import GIMBAL_MOUNTING_NAMES
+    from hmi.calibration.magnetometer import GIMBAL_MOUNTINGS
+    from hmi.simulator.rigs import GIMBAL_MOUNTINGS as RIG_MOUNTINGS
+
+    assert tuple(GIMBAL_MOUNTINGS) == GIMBAL_MOUNTING_NAMES == tuple(RIG_MOUNTINGS)

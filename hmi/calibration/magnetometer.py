@@ -23,7 +23,6 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from hmi.calibration import GIMBAL_MOUNTING_NAMES
 from hmi.calibration.accelerometer import ellipsoid_start
 from hmi.errors import CalibrationError
 
@@ -167,7 +166,6 @@ GIMBAL_MOUNTINGS = {
     "x-up": Rotation.from_euler("y", -90, degrees=True),
     "y-up": Rotation.from_euler("x", 90, degrees=True),
 }
-assert tuple(GIMBAL_MOUNTINGS) == GIMBAL_MOUNTING_NAMES
 
 
 @dataclass(frozen=True)

@@ -82,8 +82,12 @@ def false_positive_kinds(events, truth) -> list[str | None]:
     kinds: list[str | None] = []
     for ev, k in zip(events, found):
         near = [label for start, end, label in truth if start <= ev.t_s <= end + MATCH_AFTER_END_S]
-        kinds.append(None if k is not None else "again" if ev.label in near
-                     else "other_gesture" if near else "unlabelled")
+        if k is not None:
+            kinds.append(None)
+        elif ev.label in near:
+            kinds.append("again")
+        else:
+            kinds.append("other_gesture" if near else "unlabelled")
     return kinds
 
 
