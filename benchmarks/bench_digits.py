@@ -75,7 +75,8 @@ def time_command(digits: dict[str, list[Recording]], k: int) -> None:
                                "--out", os.path.join(folder, "m.onnx")], capture_output=True, text=True)
         wall_s = time.perf_counter() - t0
     if done.returncode != 0:
-        raise SystemExit(f"hmi train failed: {done.stderr.strip().splitlines()[-1:]}")
+        said = (done.stderr.strip().splitlines() or ["(nothing on stderr)"])[-1]
+        raise SystemExit(f"hmi train failed on the budget case: {said}")
     fit = next((line for line in done.stdout.splitlines() if "train accuracy" in line), "")
     print(f"hmi train, the command ({len(digits)} digits x {k} takes, its default two threads): "
           f"{wall_s:.1f} s wall; it said: {fit.strip()}")

@@ -139,7 +139,11 @@ def test_evaluate_and_recognize_commands(model_path, dataset, tmp_path, capsys):
     kinds = [d[4] for d in row["detections"] if not d[3]]  # each false positive sorted by where it falls
     assert {k: kinds.count(k) for k in result["false_positives"]} == result["false_positives"]
     assert sum(result["false_positives"].values()) == result["detections"] - len(result["latencies_s"])
-    assert result["unlabelled_false_triggers_per_hour"] <= result["false_triggers_per_hour"]
+    # the unlabelled rate: that kind and the rest recordings' detections, over the same hours
+    unlabelled = result["false_positives"]["unlabelled"] + result["rest_recordings_false_triggers"]
+    every = sum(result["false_positives"].values()) + result["rest_recordings_false_triggers"]
+    assert result["unlabelled_false_triggers_per_hour"] * every == pytest.approx(
+        result["false_triggers_per_hour"] * unlabelled)
     assert (tmp_path / "plots" / "timeline.png").exists()
     stream = dataset / "streams" / "stream00.csv"
     out = tmp_path / "events.csv"

@@ -249,7 +249,8 @@ def test_the_stream_protocol_splits_in_time_and_scores_as_hmi_evaluate_does():
     p, r = 3 / 4, 3 / len(rep)
     assert f1 == pytest.approx(2 * p * r / (p + r)) and false == 1 and in_null == 1
     look_alike = [sp.Detection(rep[0][0] + 0.5, "a" if rep[0][2] != "a" else "b")]  # inside another gesture
-    assert sp.score([split], [hit + late + look_alike], "report")[1:4:2] == (2, 1)
+    _, false, _, in_null = sp.score([split], [hit + late + look_alike], "report")
+    assert (false, in_null) == (2, 1)  # one more false trigger, not in null movement
     assert null_min == pytest.approx(split.null_s("report") / 60)
 
 

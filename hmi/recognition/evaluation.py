@@ -78,7 +78,11 @@ def false_positive_kinds(events, truth) -> list[str | None]:
     ``again`` (within a gesture of its label, from its start to 1 s after its end, already found),
     ``other_gesture`` (only within gestures of other labels: a look-alike taken for one) or
     ``unlabelled`` (within no gesture: a false trigger in the person's other movement)."""
-    found, _ = _matches(events, truth)
+    return _kinds(events, truth, _matches(events, truth)[0])
+
+
+def _kinds(events, truth, found) -> list[str | None]:
+    """:func:`false_positive_kinds` from the matching's ``found`` (:func:`_matches`)."""
     kinds: list[str | None] = []
     for ev, k in zip(events, found):
         near = [label for start, end, label in truth if start <= ev.t_s <= end + MATCH_AFTER_END_S]
@@ -128,10 +132,9 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         truth = [e for e in stream.events if e[2] != REST]
         hits, false, missed, delays = match_events(events, truth)
         found, matched = _matches(events, truth)
-        kinds = false_positive_kinds(events, truth)
-        for kind in kinds:
-            if kind is not None:
-                kinds_count[kind] += 1
+        kinds = _kinds(events, truth, found)
+        for kind in filter(None, kinds):
+            kinds_count[kind] += 1
         timeline.append({
             "stream": stream.name, "duration_s": round(float(rec.t_s[-1] - rec.t_s[0]), 2),
             "gestures": [[round(a, 3), round(b, 3), lab, bool(m)] for (a, b, lab), m in zip(truth, matched)],
