@@ -42,12 +42,25 @@ def ours(train, parts, channels, seed: int, settings: TrainSettings | None = Non
                                       channels, seed, settings)
     accs = [evaluate_takes(gm, GestureDataset("part", takes=[Take(lab, r) for lab, r in part]))["accuracy"]
             for part in parts]
-    times = []
-    for _ in range(100):
-        t = time.perf_counter()
-        gm.predict(x[:1])
-        times.append(time.perf_counter() - t)
-    return accs, train_s, size_kb, times
+    return accs, train_s, size_kb, window_times(gm, x[:1])
+
+
+def window_times(gm, window: np.ndarray, rounds: int = 5, runs: int = 60) -> np.ndarray:
+    """One window's inference times (s), one at a time as live: after a warm-up, the round of
+    ``runs`` with the lowest median of ``rounds`` (a shared machine's bursts of other work last
+    longer than a round and would otherwise move the median by half)."""
+    for _ in range(20):
+        gm.predict(window)
+    best = None
+    for _ in range(rounds):
+        times = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            gm.predict(window)
+            times.append(time.perf_counter() - t)
+        if best is None or np.median(times) < np.median(best):
+            best = times
+    return np.array(best)
 
 
 def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:

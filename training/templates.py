@@ -64,46 +64,57 @@ def dtw(x: torch.Tensor, templates: torch.Tensor, tables: dict[str, torch.Tensor
     at once — forward from (0, 0) and backward from (P-1, P-1), as the forward pass of the table
     turned round (the window and the templates reversed in time), stacked in one tensor — up to
     the middle anti-diagonal, where the best path either has a cell (forward + backward - that
-    cell's cost) or steps diagonally across it. Laid out by rows: a cell (i, d - i) of diagonal d
-    is at row i of the tensors' first axis, so every diagonal's costs come from one batched
-    matrix product (each row's window point against the templates' points laid out by diagonal,
-    a gather of constants that onnxruntime folds when it loads the model), and moving row i - 1
-    to row i is a gather of whole rows: P - 1 steps of a few element-wise operations, no shape
-    arithmetic in the graph. ``tables``: :func:`warping_tables`."""
+    cell's cost) or steps diagonally across it. Every cell's cost comes from one matrix product:
+    |x_i - t_j|^2 as [x_i, |x_i|^2, 1] . [-2 t_j, 1, |t_j|^2], the templates' side a function of
+    constants that onnxruntime folds when it loads the model, with one more point j = P whose
+    cost is FAR ('no path'). A gather of constant indices lays the cells out by anti-diagonal d
+    and row i (cell (i, d - i), or the FAR point where that is outside the table), with one more
+    row, P, always FAR: row 0's row before it. Then P - 1 steps of a gather of rows (row i - 1 to
+    row i), two minima and a sum; no shape arithmetic in the graph. One product and one gather
+    instead of products by row and element-wise sums, and no FAR added to row 0 each step: the
+    warping alone at the budget case's sizes (30 templates, 6 channels) 0.39 -> 0.24 ms a window,
+    its whole model 1.00 -> 0.83 ms (benchmarks/README.md). ``tables``: :func:`warping_tables`."""
     n, p, t = x.shape[0], x.shape[-1], templates.shape[0]
-    both = torch.stack([x, x[..., tables["reverse"]]]).permute(3, 0, 1, 2)  # (P rows, 2, n, C)
-    turned = torch.stack([templates, templates[..., tables["reverse"]]])  # (2, T, C, P)
-    laid = turned[..., tables["layout"]]  # (2, T, C, P rows, P diagonals): point d - i at (i, d)
-    # |x_i - t_j|^2 as |x_i|^2 + |t_j|^2 - 2 x_i.t_j: one batched matrix product over the rows
-    cross = torch.matmul(both, laid.permute(3, 0, 2, 1, 4).reshape(p, 2, -1, t * p)).reshape(p, 2, n, t, p)
-    norms = laid.pow(2).sum(2).permute(2, 0, 1, 3)[:, :, None]  # (P rows, 2, 1, T, P diagonals)
-    cost = (both.pow(2).sum(-1)[..., None, None] + norms - 2 * cross).clamp(min=0) + tables["outside"]
-    cost = cost.permute(4, 0, 1, 2, 3)  # (P diagonals, P rows, 2, n, T)
-    last, before, shifted_before = cost[0], None, None
+    both = torch.stack([x, x[..., tables["reverse"]]]).transpose(2, 3)  # (2, n, P, C)
+    points = torch.cat([both, both.pow(2).sum(-1, keepdim=True), torch.ones_like(both[..., :1])], -1)
+    cost = torch.matmul(points, _cost_factors(templates, tables)[:, None])  # (2, n, P rows, (P + 1) * T)
+    cost = cost.reshape(2, n, p * (p + 1), t)[:, :, tables["cell"]]  # (2, n, P diagonals, P + 1 rows, T)
+    steps = cost.unbind(2)  # each (2, n, P + 1 rows, T)
+    up = tables["up"]
+    last, before, shifted_before = steps[0], None, None
     for d in range(1, p):
-        shifted = last[tables["up"]] + tables["first"]  # (i - 1, j) from the last diagonal
+        shifted = last[:, :, up]  # (i - 1, j) from the last diagonal; row 0 gets row P's FAR
         best = torch.minimum(last, shifted)  # (i, j - 1) or (i - 1, j)
         if shifted_before is not None:
             best = torch.minimum(best, shifted_before)  # (i - 1, j - 1)
-        before, shifted_before, last = last, shifted, cost[d] + best
-    forward, backward = last[:, 0], last[tables["reverse"], 1]
-    through = (forward + backward - cost[p - 1, :, 0]).amin(0)  # a cell on the middle diagonal
-    across = ((before[tables["up"]] + tables["first"])[:, 0]
-              + before[tables["reverse"], 1]).amin(0)  # (i-1, j-1) -> (i, j) over it
-    return torch.minimum(through, across)
+        before, shifted_before, last = last, shifted, steps[d] + best
+    reverse = tables["reverse"]
+    forward, backward = last[0, :, :p], last[1][:, reverse]
+    through = (forward + backward - steps[p - 1][0, :, :p]).amin(1)  # a cell on the middle diagonal
+    across = (before[0][:, up][:, :p] + before[1][:, reverse]).amin(1)  # (i-1, j-1) -> (i, j) over it
+    # a window equal to a template: 0, not the product's rounding below it
+    return torch.minimum(through, across).clamp(min=0)
+
+
+def _cost_factors(templates: torch.Tensor, tables: dict[str, torch.Tensor]) -> torch.Tensor:
+    """(T, C, P) -> (2, C + 2, (P + 1) * T): for each point j of each template, forward and turned
+    round, the factors [-2 t_j, 1, |t_j|^2] of [x_i, |x_i|^2, 1]; point P's are [0, 0, FAR]."""
+    turned = torch.stack([templates, templates[..., tables["reverse"]]]).permute(0, 2, 3, 1)  # (2, C, P, T)
+    factors = torch.cat([-2 * turned, torch.ones_like(turned[:, :1]), turned.pow(2).sum(1, keepdim=True)], 1)
+    far = torch.zeros_like(factors[:, :, :1])
+    far[:, -1] = FAR
+    return torch.cat([factors, far], 2).flatten(2)
 
 
 def warping_tables(p: int) -> dict[str, np.ndarray]:
-    """For :func:`dtw` at P points: ``layout``, a template's point d - i for row i of diagonal d
-    (clipped inside); ``outside``, FAR where (i, d - i) is outside the table; ``up`` gathers row
-    i - 1 into row i and ``first`` puts FAR at row 0 (nothing before it); ``reverse`` turns the
-    points (and a diagonal's rows) round."""
+    """For :func:`dtw` at P points: ``cell``, for diagonal d and row i, the cell (i, d - i) of the
+    P x (P + 1) costs (point P the FAR one, also where d - i < 0 and for row P); ``up`` gathers row
+    i - 1 into row i and row P into row 0; ``reverse`` turns the points (and a diagonal's rows)
+    round."""
     d, i = np.meshgrid(np.arange(p), np.arange(p), indexing="ij")
-    first = np.zeros((p, 1, 1, 1), dtype=np.float32)
-    first[0] = FAR
-    return {"layout": np.clip(d - i, 0, p - 1).T.astype(np.int64),
-            "outside": np.where(d - i >= 0, 0.0, FAR).T.reshape(p, 1, 1, 1, p).astype(np.float32),
-            "up": np.maximum(np.arange(p) - 1, 0).astype(np.int64), "first": first,
+    cell = i * (p + 1) + np.where(d - i >= 0, d - i, p)  # (P diagonals, P rows)
+    cell = np.concatenate([cell, np.full((p, 1), p)], 1)  # row P: row 0's FAR point
+    return {"cell": cell.astype(np.int64), "up": np.concatenate([[p], np.arange(p)]).astype(np.int64),
             "reverse": np.arange(p)[::-1].copy().astype(np.int64)}
 
 
