@@ -68,7 +68,7 @@ def few_takes_advice(data) -> list[str]:
     continuous = bool(data.streams) or any(t.label == REST for t in data.takes)
     seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.94 and 0.88 with "
             "one take, 0.98 and 0.92 with two, 0.99 and 0.97 with five" if continuous else
-            "on the shared digits set's later takes, isolated: 0.74 with one take, 0.75 with two, 0.78 with five")
+            "on the shared digits set's later takes, isolated: 0.74 with one take, 0.77-0.79 with two to five")
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "
             f"than with three to five ({seen}; benchmarks/README.md); record more takes when the "
