@@ -124,3 +124,14 @@ def test_installed_wheel_runs_the_demo_from_an_empty_folder(tmp_path):
     assert demo.returncode == 0, demo.stderr[-3000:]
     assert "nod -> click left" in demo.stdout
     assert os.listdir(empty) == []
+
+
+def test_the_command_line_starts_without_the_heavy_libraries():
+    """Every `hmi` command parses its arguments before SciPy, onnxruntime or PyTorch load (they
+    load in the jobs that use them): the parser's names (body sites, gimbal mountings) live
+    apart from the code that needs SciPy."""
+    code = ("import sys\nfrom hmi.cli import build_parser\nbuild_parser()\n"
+            "print(' '.join(m for m in ('scipy', 'onnxruntime', 'torch') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == "", f"imported at start: {proc.stdout.strip()}"

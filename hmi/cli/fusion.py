@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from hmi.cli.args import add_sensor_option, sample_rate
-from hmi.fusion.body import BodySite
+from hmi.fusion.sites import BodySite
 
 SITES = tuple(s.label for s in BodySite)
 
