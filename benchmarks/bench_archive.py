@@ -2,13 +2,14 @@
 beside MiniRocket, MultiRocket-Hydra and 1-NN DTW on identical splits.
 
     ./run peers                                   (once: the environment with aeon)
-    .venv-peers/bin/python benchmarks/bench_archive.py [--sets BasicMotions PickupGestureWiimoteZ]
+    .venv-peers/bin/python benchmarks/bench_archive.py [--sets BasicMotions PickupGestureWiimoteZ GunPoint]
                                                        [--takes 1 2 3 5] [--seeds 0 1 2] [--set NAME=VALUE ...]
 
 Data (aeon's bundled copies of the UEA/UCR archive's files): BasicMotions (a smartwatch's
-accelerometer and gyroscope, 4 activities, 10 s at 10 Hz; 10 takes a class to train, 10 to test)
-and PickupGestureWiimoteZ (a Wiimote's z acceleration, 10 gestures of 0.3-3.6 s; 5 takes a class
-to train, 5 to test; taken as the Wiimote's 100 Hz: the files give no rate). Protocol: the first
+accelerometer and gyroscope, 4 activities, 10 s at 10 Hz; 10 takes a class to train, 10 to test),
+PickupGestureWiimoteZ (a Wiimote's z acceleration, 10 gestures of 0.3-3.6 s; 5 takes a class
+to train, 5 to test; taken as the Wiimote's 100 Hz: the files give no rate) and GunPoint (a
+hand's position in video, 2 gestures, 5 s at 30 frames a second). Protocol: the first
 k takes of each class of the archive's TRAIN split train; its later takes are the *validation*
 part (ours only: where a setting may be chosen; none at k = 5 for the Wiimote); the TEST split is
 the *report* part, for ours (``hmi train``'s own path, the exported model under onnxruntime; mean
@@ -27,8 +28,12 @@ from protocol_settings import settings_from
 from hmi.recognition.dataset import Recording
 
 SETS = {"BasicMotions": (10.0, ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")),
-        "PickupGestureWiimoteZ": (100.0, ("acc_z",))}
-"""Each set's rate (Hz) and its channels, named as a logger's export names them."""
+        "PickupGestureWiimoteZ": (100.0, ("acc_z",)),
+        "GunPoint": (30.0, ("hand_x",))}
+"""Each set's rate (Hz) and its channels, named as a logger's export names them. GunPoint (added
+2026-12-25, a check on a set nothing was chosen on): a hand's horizontal position in video at 30
+frames a second, 5 s a take, drawing a gun from a holster and pointing it against pointing a
+finger; 24 / 26 takes a class to train, 76 / 74 to test."""
 
 
 def load(name: str, split: str) -> dict[str, list[Recording]]:
