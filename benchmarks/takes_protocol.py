@@ -51,16 +51,16 @@ def window_times(gm, window: np.ndarray, rounds: int = 5, runs: int = 60) -> np.
     longer than a round and would otherwise move the median by half)."""
     for _ in range(20):
         gm.predict(window)
-    best = None
-    for _ in range(rounds):
+
+    def one_round() -> list[float]:
         times = []
         for _ in range(runs):
             t = time.perf_counter()
             gm.predict(window)
             times.append(time.perf_counter() - t)
-        if best is None or np.median(times) < np.median(best):
-            best = times
-    return np.array(best)
+        return times
+
+    return np.array(min((one_round() for _ in range(rounds)), key=np.median))
 
 
 def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
