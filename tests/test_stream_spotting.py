@@ -44,9 +44,23 @@ def test_a_gesture_done_again_and_again_is_one_event_each_time_when_re_arming():
 def test_re_arming_waits_for_the_gesture_to_be_done_and_needs_a_duration():
     t, p = repeated(1.0, 6)  # a wobble every second inside one 3-s gesture
     long_one = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={"nod": 3.0})
-    assert len(run(long_one, t, p)) == 3  # 6 s of it: no more than one event per 0.8 x 3 s
+    # 6 s of it: an event on the first rise at least 0.8 x 3 s after the last, none in between
+    assert [round(e.t_s, 1) for e in run(long_one, t, p)] == [0.1, 3.2]
     unknown = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.05, durations_s={})
     assert len(run(unknown, t, p)) == 1
+
+
+def test_a_dip_inside_one_performance_begins_the_cycle_again_so_its_second_half_does_not_re_arm():
+    """A two-stroke gesture (2.5 s long, its probability dipping between its strokes), done every
+    3 s, by a model without a rate channel (the dip rule): the dip inside a performance comes sooner
+    than 0.8 of the gesture after its event, so the cycle begins again at its rise, and the next
+    event is the next performance's rise (waiting out the 0.8 instead fired in the second stroke)."""
+    t = np.round(np.arange(0, 9, 0.1), 1)
+    phase = np.round(t % 3.0, 1)
+    p = np.where(((phase >= 0.9) & (phase < 1.2)) | (phase >= 2.6), 0.75, 0.99)
+    post = PostProcessor(["nod", "rest"], {"nod": 0.5}, rearm_dip=0.7, durations_s={"nod": 2.5},
+                         dip_in_log_odds=True)
+    assert [round(e.t_s, 1) for e in run(post, t, p)] == [0.1, 3.0, 6.0]  # one a performance
 
 
 def test_a_small_wobble_is_not_a_new_performance():

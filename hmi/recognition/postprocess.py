@@ -126,10 +126,12 @@ class Hysteresis:
     label's probability has fallen ``rearm_dip`` below its peak since the last event, the next
     rise of ``rearm_dip`` above the low point that follows is a new event — but not before
     ``SAME_GESTURE_FRACTION`` (0.8) x ``durations_s[label]`` after the last one (nobody does a
-    gesture again before it is done; a long gesture's own wobble is not a second one); a label
-    with no duration is never re-armed. With ``dip_in_log_odds`` the dip and the rise are measured in log-odds,
-    log(p / (1 - p)), instead of probability: between two performances a confident model's
-    probability may only fall from 0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds.
+    gesture again before it is done; a long gesture's own wobble is not a second one): a dip and
+    rise sooner than that were inside one performance, and the cycle (a dip, then a rise) begins
+    again from the rise, as on a pause below; a label with no duration is never re-armed. With
+    ``dip_in_log_odds`` the dip and the rise are measured in log-odds, log(p / (1 - p)), instead
+    of probability: between two performances a confident model's probability may only fall from
+    0.99 to 0.95 — a dip of 0.04, but of 1.6 in log-odds.
 
     With ``pause`` (:class:`PauseRearm`) and a window's ``motion`` given, re-arming reads the
     motion instead of the dip: a pause after the event, then a new movement, and the label
@@ -210,10 +212,14 @@ class Hysteresis:
                 self._dipped, self._low = True, level
             return None
         self._low = min(self._low, level)
-        if (d.label == self._active and level >= self._low + self.rearm_dip
-                and d.t_s - self._since >= SAME_GESTURE_FRACTION * duration):
-            self._start(d, level)
-            return GestureEvent(d.t_s, d.label, d.confidence)
+        if d.label == self._active and level >= self._low + self.rearm_dip:
+            last_event = self._since
+            self._start(d, level)  # the cycle begins again from this rise
+            if d.t_s - last_event >= SAME_GESTURE_FRACTION * duration:
+                return GestureEvent(d.t_s, d.label, d.confidence)
+            # sooner than the gesture takes: a dip inside the same performance, no event (waiting
+            # out the 0.8 instead let its second half re-arm); the last event's time kept
+            self._since = last_event
         return None
 
 
