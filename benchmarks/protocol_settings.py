@@ -8,6 +8,8 @@ import os
 import tempfile
 import time
 
+import numpy as np
+
 from hmi.recognition.features import default_spec
 from hmi.recognition.onnx_model import GestureModel
 from training.export import export_model
@@ -25,6 +27,25 @@ def trained(data, channels, seed: int, settings: TrainSettings | None = None):
         path = os.path.join(folder, "m.onnx")
         export_model(model, labels, spec, x, summary, path, settings)
         return GestureModel(path, threads=1), x, train_s, os.path.getsize(path) / 1024
+
+
+def window_times(predict, window: np.ndarray, rounds: int = 5, runs: int = 60) -> np.ndarray:
+    """``predict(window)``'s times (s), one window at a time as live (ours and the peers alike):
+    after a warm-up, the round of ``runs`` with the lowest median of ``rounds`` (a shared
+    machine's bursts of other work last longer than a round and would otherwise move the median
+    by half)."""
+    for _ in range(20):
+        predict(window)
+
+    def one_round() -> list[float]:
+        times = []
+        for _ in range(runs):
+            t = time.perf_counter()
+            predict(window)
+            times.append(time.perf_counter() - t)
+        return times
+
+    return np.array(min((one_round() for _ in range(rounds)), key=np.median))
 
 
 KINDS = {int: "a whole number", float: "a number", str: "a text"}

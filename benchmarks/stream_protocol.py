@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from protocol_settings import trained
+from protocol_settings import trained, window_times
 
 from hmi.recognition.dataset import REST, GestureDataset, Recording, Stream, Take, load_dataset
 from hmi.recognition.evaluation import false_positive_kinds, match_events
@@ -191,8 +191,9 @@ PEERS = ("MiniRocket", "MultiRocket-Hydra")
 
 
 def peer(splits: list[Split], name: str):
-    """A sliding-window peer's detections on each split's test part and its time a window (ms,
-    predicted in one batch: aeon's own threads); None without aeon."""
+    """A sliding-window peer's detections on each split's test part and its time a window (ms):
+    predicted in one batch of a test part (aeon's own threads), and one window at a time as ours
+    runs live (:func:`protocol_settings.window_times`' median); None without aeon."""
     try:
         from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
     except ImportError:
@@ -229,7 +230,8 @@ def peer(splits: list[Split], name: str):
                 fired = None
             last = p
         found.append(out)
-    return found, 1000 * run_s / max(sum(len(e) for _, e in tests), 1)
+    one_s = float(np.median(window_times(lambda w: clf.predict(w[:, :, :n_min]), tests[0][0][:1])))
+    return found, 1000 * run_s / max(sum(len(e) for _, e in tests), 1), 1000 * one_s
 
 
 def _cover(a: float, b: float, train) -> str:

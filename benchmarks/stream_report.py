@@ -70,9 +70,9 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
                     if result is None:
                         line += " (no aeon: ./run peers)"
                         break
-                    found, peer_ms = result
+                    found, batched_ms, one_ms = result
                     pf1, pft, _, pnull = sp.score(splits, found, "report")
-                    line += f" {peer} {pf1:.3f} FT {pft}/{pnull} ({peer_ms:.2f} ms);"
+                    line += f" {peer} {pf1:.3f} FT {pft}/{pnull} ({one_ms:.2f} ms a window, {batched_ms:.2f} batched);"
             print(line, flush=True)
             print(f"{'':>13s} false triggers / in null movement on the validation part "
                   f"({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "

@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from protocol_settings import trained
+from protocol_settings import trained, window_times
 
 from hmi.recognition.dataset import GestureDataset, Recording, Take
 from hmi.recognition.evaluation import evaluate_takes
@@ -42,25 +42,7 @@ def ours(train, parts, channels, seed: int, settings: TrainSettings | None = Non
                                       channels, seed, settings)
     accs = [evaluate_takes(gm, GestureDataset("part", takes=[Take(lab, r) for lab, r in part]))["accuracy"]
             for part in parts]
-    return accs, train_s, size_kb, window_times(gm, x[:1])
-
-
-def window_times(gm, window: np.ndarray, rounds: int = 5, runs: int = 60) -> np.ndarray:
-    """One window's inference times (s), one at a time as live: after a warm-up, the round of
-    ``runs`` with the lowest median of ``rounds`` (a shared machine's bursts of other work last
-    longer than a round and would otherwise move the median by half)."""
-    for _ in range(20):
-        gm.predict(window)
-
-    def one_round() -> list[float]:
-        times = []
-        for _ in range(runs):
-            t = time.perf_counter()
-            gm.predict(window)
-            times.append(time.perf_counter() - t)
-        return times
-
-    return np.array(min((one_round() for _ in range(rounds)), key=np.median))
+    return accs, train_s, size_kb, window_times(gm.predict, x[:1])
 
 
 def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
@@ -76,8 +58,9 @@ def peers_available() -> bool:
 
 
 def peers(train, test):
-    """Each peer's accuracy on ``test`` and the random-convolution peers' (fit s, predict s per
-    window) on one thread; None without aeon."""
+    """Each peer's accuracy on ``test`` and the random-convolution peers' (fit s, predict s a
+    window one at a time as live — :func:`window_times`' median, as ours is timed —, predict s a
+    window in one batch of the whole part) on one thread; None without aeon."""
     if not peers_available():
         return None
     from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
@@ -93,7 +76,8 @@ def peers(train, test):
         clf = make(random_state=0, n_jobs=1).fit(xtr, ytr)
         t1 = time.perf_counter()
         out[name] = float((clf.predict(xte) == yte).mean())
-        timing[name] = (t1 - t0, (time.perf_counter() - t1) / len(xte))
+        batched_s = (time.perf_counter() - t1) / len(xte)
+        timing[name] = (t1 - t0, float(np.median(window_times(clf.predict, xte[:1]))), batched_s)
 
     def z(x):  # 1-NN DTW on z-normalised series
         return (x - x.mean(axis=-1, keepdims=True)) / (x.std(axis=-1, keepdims=True) + 1e-9)
@@ -129,9 +113,10 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
                 ours_s, ours_ms = np.mean([r[1] for r in runs]), 1e3 * np.median(times)
                 print(f"{'':>13s} timing beside the peers (one thread each; ours trains on "
                       f"{settings.threads if settings else TrainSettings.threads}): "
-                      + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window (ours / it: "
-                                  f"training {ours_s / f:.2f}, a window {ours_ms / (1e3 * w):.2f})"
-                                  for p, (f, w) in timing.items()), flush=True)
+                      + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window one at a time as ours, "
+                                  f"{1e3 * b:.3f} in one batch (ours / it: training {ours_s / f:.2f}, "
+                                  f"a window {ours_ms / (1e3 * w):.2f})"
+                                  for p, (f, w, b) in timing.items()), flush=True)
         ours_rep = np.array([r[1] for r in rows])
         line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
                 f"(worst {ours_rep.min():.3f})")

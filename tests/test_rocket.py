@@ -234,6 +234,19 @@ def test_the_benchmarks_set_reads_each_setting_as_its_declared_type():
         settings_from(["rocket_members=one"])
 
 
+def test_the_benchmarks_time_a_window_one_at_a_time_after_a_warm_up():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+    from protocol_settings import window_times
+
+    seen = []
+    times = window_times(lambda w: seen.append(w.shape), np.zeros((1, 3, 8)), rounds=4, runs=7)
+    assert len(seen) == 20 + 4 * 7 and set(seen) == {(1, 3, 8)}  # every call one window, as live
+    assert times.shape == (7,) and (times >= 0).all()
+
+
 def test_few_performances_give_the_heads_more_draws():
     from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
     from hmi.recognition.features import FeatureSpec
