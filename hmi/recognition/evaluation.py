@@ -63,7 +63,11 @@ def match_events(events, truth) -> tuple[int, int, int, list[float]]:
     positives, misses, and each hit's latency (detection time minus the gesture's end).
     A detection hits the first gesture of its label from its start to 1 s after its end,
     once; a second detection of it is a false positive."""
-    found, matched = _matches(events, truth)
+    return _counted(events, truth, *_matches(events, truth))
+
+
+def _counted(events, truth, found, matched) -> tuple[int, int, int, list[float]]:
+    """:func:`match_events`' figures from the matching (:func:`_matches`)."""
     latencies = [ev.t_s - truth[k][1] for ev, k in zip(events, found) if k is not None]
     hits = len(latencies)
     return hits, len(events) - hits, matched.count(False), latencies
@@ -130,8 +134,8 @@ def evaluate_streams(model: GestureModel, data: GestureDataset) -> dict:
         rec = stream.recording
         events, _ = recognize_recording(model, rec.t_s, rec.x, list(rec.channels), rec.path)
         truth = [e for e in stream.events if e[2] != REST]
-        hits, false, missed, delays = match_events(events, truth)
-        found, matched = _matches(events, truth)
+        found, matched = _matches(events, truth)  # once: the figures and the kinds from the same matching
+        hits, false, missed, delays = _counted(events, truth, found, matched)
         kinds = _kinds(events, truth, found)
         for kind in filter(None, kinds):
             kinds_count[kind] += 1
