@@ -677,6 +677,18 @@ def test_what_hmi_train_says_of_look_alike_gestures():
                           "of them, and train again")
 
 
+def test_hmi_train_says_when_repeats_have_no_motion_to_re_arm_on():
+    from hmi.recognition.features import default_spec
+    from training.outcome import repeats_without_rates
+
+    accelerometer = default_spec(["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"])
+    both = default_spec(["acc_x_mps2", "acc_y_mps2", "acc_z_mps2", "gyro_x_dps", "gyro_y_dps", "gyro_z_dps"])
+    (line,) = repeats_without_rates({"repeats": True}, accelerometer)
+    assert line.startswith("repeats without a gyroscope") and "record with the gyroscope" in line
+    assert repeats_without_rates({"repeats": True}, both) == []  # re-arms on the gyroscope's motion
+    assert repeats_without_rates({"repeats": False}, accelerometer) == []  # no re-arming at all
+
+
 def test_augmented_takes_are_read_along_their_warped_time_as_interpolation_reads_them():
     from training.augment import AugmentSettings, _at, augment
 

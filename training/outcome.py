@@ -114,7 +114,21 @@ def export_checked(model, labels, spec, x, summary, out: str, settings, data) ->
                 os.remove(leftover)
     return [line.replace(tmp, out).replace(tmp_card, card) for line in lines] + [
         f"the model finds {found:.0%} of its own gestures ({len(own.takes)}: the takes and the streams' labelled ones)",
-        *look_alikes(summary.get("left_out"))]
+        *look_alikes(summary.get("left_out")), *repeats_without_rates(summary, spec)]
+
+
+def repeats_without_rates(summary: dict, spec) -> list[str]:
+    """What ``hmi train`` says of a model that re-arms for repeats without a rate channel: it has
+    no motion to re-arm on, so a gesture done again and again is a new event only where the
+    probability dips between performances, which it seldom does (the figures: benchmarks/README.md,
+    the earable streams' section)."""
+    if not summary.get("repeats") or spec.integrate:
+        return []
+    return ["repeats without a gyroscope: a gesture done again and again is told apart by the motion of "
+            "the rate channels (gyro_*), which this data has not, so the model re-arms only where its "
+            "probability dips between performances and misses many of them (the shared earable streams, "
+            "two takes, validation event F1: 0.84 with the accelerometer alone against 0.95 with the "
+            "gyroscope); record with the gyroscope if the sensor has one, and train again"]
 
 
 def look_alikes(said: dict | None) -> list[str]:
