@@ -76,10 +76,11 @@ def main() -> None:
             v = f"{np.mean([r[0][0] for r in runs]):8.3f}" if val else f"{'-':>8s}"
             rep = np.array([r[0][-1] for r in runs])
             times = np.concatenate([r[3] for r in runs])
-            peer, _ = tp.peers(fit, report)
+            peer, timing = tp.peers(fit, report)
             print(f"{name:>22s} {k:2d} {v} {rep.mean():13.3f} ± {rep.std():.3f} "
                   f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f}  "
                   + "  ".join(f"{peer[p]:17.3f}" for p in tp.PEERS), flush=True)
+            print(f"{'':>25s} " + tp.timing_line(timing, runs, times, settings), flush=True)
 
 
 if __name__ == "__main__":

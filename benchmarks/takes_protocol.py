@@ -88,6 +88,17 @@ def peers(train, test):
     return out, timing
 
 
+def timing_line(timing: dict, runs: list, times: np.ndarray, settings: TrainSettings | None) -> str:
+    """Ours (``runs``' training seconds, ``times`` a window) beside each peer's fit and window
+    (:func:`peers`' ``timing``), as ratios."""
+    ours_s, ours_ms = np.mean([r[1] for r in runs]), 1e3 * np.median(times)
+    return (f"timing beside the peers (one thread each; ours trains on "
+            f"{settings.threads if settings else TrainSettings.threads}): "
+            + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window one at a time as ours, "
+                        f"{1e3 * b:.3f} in one batch (ours / it: training {ours_s / f:.2f}, "
+                        f"a window {ours_ms / (1e3 * w):.2f})" for p, (f, w, b) in timing.items()))
+
+
 def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: list[int], seeds: list[int],
               settings: TrainSettings | None = None) -> None:
     """Print, per k and unit, ours on validation and report parts and the peers on the report
@@ -110,13 +121,7 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
             line += "  ".join(f"{peer[p]:17.3f}" for p in PEERS) if peer else "peers skipped (./run peers)"
             print(line, flush=True)
             if peer:
-                ours_s, ours_ms = np.mean([r[1] for r in runs]), 1e3 * np.median(times)
-                print(f"{'':>13s} timing beside the peers (one thread each; ours trains on "
-                      f"{settings.threads if settings else TrainSettings.threads}): "
-                      + "; ".join(f"{p} fit {f:.1f} s, {1e3 * w:.3f} ms a window one at a time as ours, "
-                                  f"{1e3 * b:.3f} in one batch (ours / it: training {ours_s / f:.2f}, "
-                                  f"a window {ours_ms / (1e3 * w):.2f})"
-                                  for p, (f, w, b) in timing.items()), flush=True)
+                print(f"{'':>13s} " + timing_line(timing, runs, times, settings), flush=True)
         ours_rep = np.array([r[1] for r in rows])
         line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
                 f"(worst {ours_rep.min():.3f})")
