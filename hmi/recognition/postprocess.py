@@ -191,13 +191,7 @@ class Hysteresis:
             if motion > self.pause.move * self._motion_peak:
                 self._phase, self._moved_at = "again", d.t_s
         elif d.label == self._active and d.t_s - self._moved_at >= self.pause.after_s:
-            last_event = self._since
-            self._start(d, self._level(p), motion)  # the cycle begins again from this movement
-            if d.t_s - last_event >= SAME_GESTURE_FRACTION * duration:
-                return GestureEvent(d.t_s, d.label, d.confidence)
-            # sooner than the gesture takes: a pause inside the same performance, no event (waiting
-            # out the 0.8 instead let the performance's second half re-arm); the last event's time kept
-            self._since = last_event
+            return self._rearmed(d, self._level(p), duration, motion)  # from this movement
         return None
 
     def _again(self, d: Decision, p: float) -> GestureEvent | None:
@@ -213,13 +207,20 @@ class Hysteresis:
             return None
         self._low = min(self._low, level)
         if d.label == self._active and level >= self._low + self.rearm_dip:
-            last_event = self._since
-            self._start(d, level)  # the cycle begins again from this rise
-            if d.t_s - last_event >= SAME_GESTURE_FRACTION * duration:
-                return GestureEvent(d.t_s, d.label, d.confidence)
-            # sooner than the gesture takes: a dip inside the same performance, no event (waiting
-            # out the 0.8 instead let its second half re-arm); the last event's time kept
-            self._since = last_event
+            return self._rearmed(d, level, duration)  # from this rise
+        return None
+
+    def _rearmed(self, d: Decision, level: float, duration: float, motion: float | None = None) -> GestureEvent | None:
+        """A new performance by either rule (a pause and a movement, or a dip and a rise): the cycle
+        begins again from here; an event if the last one is at least SAME_GESTURE_FRACTION of the
+        gesture's duration ago. Sooner, it was a pause or a dip inside the same performance: no
+        event (waiting out the 0.8 instead let the performance's second half re-arm), and the last
+        event's time kept."""
+        last_event = self._since
+        self._start(d, level, motion)
+        if d.t_s - last_event >= SAME_GESTURE_FRACTION * duration:
+            return GestureEvent(d.t_s, d.label, d.confidence)
+        self._since = last_event
         return None
 
 
