@@ -14,7 +14,9 @@ k takes of each class of the archive's TRAIN split train; its later takes are th
 part (ours only: where a setting may be chosen; none at k = 5 for the Wiimote); the TEST split is
 the *report* part, for ours (``hmi train``'s own path, the exported model under onnxruntime; mean
 ± sd over the seeds) and the peers (benchmarks/takes_protocol.py, the takes resampled to 128
-points) in the same run.
+points) in the same run. Where the takes differ in length (the Wiimote's), the peers again on
+the archive's own form of such sets, each take zero-padded to the longest: there how long a take
+lasts is in the series, and the peers read it (MiniRocket 0.720 against 0.600 at one take).
 """
 
 from __future__ import annotations
@@ -81,6 +83,11 @@ def main() -> None:
                   f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f}  "
                   + "  ".join(f"{peer[p]:17.3f}" for p in tp.PEERS), flush=True)
             print(f"{'':>25s} " + tp.timing_line(timing, runs, times, settings), flush=True)
+            if tp.unequal(fit, report):  # the peers on the archive's own form too: how long a take lasts kept
+                padded, _ = tp.peers(fit, report, padded=True)
+                print(f"{'':>25s} the peers on the takes zero-padded to the longest (the archive's form): "
+                      + ", ".join(f"{p} {padded[p]:.3f}" for p in tp.PEERS)
+                      + f"; best of both forms {max(max(peer.values()), max(padded.values())):.3f}", flush=True)
 
 
 if __name__ == "__main__":

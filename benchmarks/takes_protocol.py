@@ -50,6 +50,20 @@ def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
     return np.stack([np.interp(idx, rec.t_s, rec.x[:, i]) for i in range(rec.x.shape[1])])
 
 
+def zero_padded(rec: Recording, n: int) -> np.ndarray:
+    """(channels, n): the take's samples as recorded, zeros after them — the form the archive gives
+    takes of unequal length in (the UCR archive's padded files), in which how long a take lasts is
+    in the series."""
+    out = np.zeros((rec.x.shape[1], n))
+    out[:, :min(len(rec.x), n)] = rec.x[:n].T
+    return out
+
+
+def unequal(*parts) -> bool:
+    """Whether the takes of ``parts`` (lists of (label, Recording)) differ in their number of samples."""
+    return len({len(r.t_s) for part in parts for _, r in part}) > 1
+
+
 def peers_available() -> bool:
     """Whether aeon is here (a benchmark-only dependency: ``./run peers``)."""
     import importlib.util
@@ -57,17 +71,21 @@ def peers_available() -> bool:
     return importlib.util.find_spec("aeon") is not None
 
 
-def peers(train, test):
+def peers(train, test, padded: bool = False):
     """Each peer's accuracy on ``test`` and the random-convolution peers' (fit s, predict s a
     window one at a time as live — :func:`window_times`' median, as ours is timed —, predict s a
-    window in one batch of the whole part) on one thread; None without aeon."""
+    window in one batch of the whole part) on one thread; None without aeon. The takes resampled
+    to 128 points (:func:`fixed_length`), or with ``padded`` as the archive gives takes of unequal
+    length: each zero-padded to the longest of both parts (:func:`zero_padded`)."""
     if not peers_available():
         return None
     from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
     from aeon.distances import dtw_distance
 
-    xtr = np.stack([fixed_length(r) for _, r in train])
-    xte = np.stack([fixed_length(r) for _, r in test])
+    longest = max(len(r.t_s) for part in (train, test) for _, r in part)
+    form = (lambda r: zero_padded(r, longest)) if padded else fixed_length
+    xtr = np.stack([form(r) for _, r in train])
+    xte = np.stack([form(r) for _, r in test])
     ytr = np.array([lab for lab, _ in train])
     yte = np.array([lab for lab, _ in test])
     out, timing = {}, {}

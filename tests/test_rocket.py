@@ -247,6 +247,23 @@ def test_the_benchmarks_time_a_window_one_at_a_time_after_a_warm_up():
     assert times.shape == (7,) and (times >= 0).all()
 
 
+def test_the_peers_read_takes_of_unequal_length_zero_padded_as_the_archive_gives_them():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+    from takes_protocol import fixed_length, unequal, zero_padded
+
+    from hmi.recognition.dataset import Recording
+
+    short = Recording("a", np.arange(3) / 10.0, np.array([[1.0, 4.0], [2.0, 5.0], [3.0, 6.0]]), ("x", "y"))
+    long = Recording("b", np.arange(5) / 10.0, np.ones((5, 2)), ("x", "y"))
+    assert np.array_equal(zero_padded(short, 5), [[1, 2, 3, 0, 0], [4, 5, 6, 0, 0]])  # as recorded, zeros after
+    assert np.array_equal(zero_padded(long, 4), np.ones((2, 4)))  # a longer one cut at the end
+    assert fixed_length(short).shape == fixed_length(long).shape == (2, 128)  # resampled, both fill it
+    assert unequal([("g", short)], [("g", long)]) and not unequal([("g", long)], [("h", long)])
+
+
 def test_few_performances_give_the_heads_more_draws():
     from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
     from hmi.recognition.features import FeatureSpec
