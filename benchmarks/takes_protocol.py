@@ -120,7 +120,8 @@ def timing_line(timing: dict, runs: list, times: np.ndarray, settings: TrainSett
 def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: list[int], seeds: list[int],
               settings: TrainSettings | None = None) -> None:
     """Print, per k and unit, ours on validation and report parts and the peers on the report
-    part; then, per k, the means over the units (worst unit beside)."""
+    part (where the takes differ in length, also on them zero-padded: :func:`peers`); then, per k,
+    the means over the units (worst unit beside) and the best peer in either form."""
     print(f"{'unit':>10s} {'k':>2s} {'ours val':>8s} {'ours report (mean±sd)':>21s} {'train s':>7s} "
           f"{'KB':>5s} {'p50 ms':>6s} {'p99 ms':>6s}  " + "  ".join(f"{p:>17s}" for p in PEERS))
     for k in takes:
@@ -132,7 +133,8 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
             rp = np.array([r[0][1] for r in runs])
             times = np.concatenate([r[3] for r in runs])
             peer, timing = peers(train, rep) or (None, {})
-            rows.append((v, rp.mean(), peer))
+            padded = peers(train, rep, padded=True)[0] if peer and unequal(train, rep) else None
+            rows.append((v, rp.mean(), peer and {**peer, **{f"{p} zero-padded": (padded or peer)[p] for p in PEERS}}))
             line = (f"{name:>10s} {k:2d} {v:8.3f} {rp.mean():13.3f} ± {rp.std():.3f} "
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f} "
                     f"{1e3 * np.percentile(times, 99):6.3f}  ")
@@ -140,11 +142,14 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
             print(line, flush=True)
             if peer:
                 print(f"{'':>13s} " + timing_line(timing, runs, times, settings), flush=True)
+            if padded:  # takes of unequal length: the peers on them zero-padded to the longest as well
+                print(f"{'':>13s} the peers on the takes zero-padded to the longest: "
+                      + ", ".join(f"{p} {padded[p]:.3f}" for p in PEERS), flush=True)
         ours_rep = np.array([r[1] for r in rows])
         line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
                 f"(worst {ours_rep.min():.3f})")
-        if rows[0][2]:
-            best = max(PEERS, key=lambda p: np.mean([r[2][p] for r in rows]))
+        if rows[0][2]:  # the best peer in either form, on the mean over the units
+            best = max(rows[0][2], key=lambda p: np.mean([r[2][p] for r in rows]))
             b = np.array([r[2][best] for r in rows])
             line += (f"; best peer {best} {b.mean():.3f} (worst {b.min():.3f}); "
                      f"ours / best {ours_rep.mean() / b.mean():.3f}")
