@@ -380,7 +380,9 @@ def test_continuous_data_gets_fixed_windows_sized_for_the_user(tmp_path):
     assert planned.length == round(3.5 * 64 / 3)
     takes_only = type(data)(data.folder, takes=[t for t in data.takes if t.label != "rest"])
     # isolated takes: trimmed, the whole window beside for the templates (none asked: as it was)
-    assert plan_windows(takes_only, spec, TrainSettings()) == replace(spec, whole=True)
+    longest_s = max(t.recording.t_s[-1] - t.recording.t_s[0] for t in takes_only.takes)
+    assert plan_windows(takes_only, spec, TrainSettings()) == replace(spec, whole=True, padded_s=longest_s)
+    assert plan_windows(takes_only, spec, TrainSettings(whole_plain=0)) == replace(spec, whole=True)
     assert plan_windows(takes_only, spec, TrainSettings(template_weight=0.0)) == spec
 
 

@@ -177,7 +177,9 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     model, labels, spec, x, summary = train_model(GestureDataset("d", takes=train), default_spec(list(CHANNELS)),
                                                   settings)
     assert spec.whole and spec.fixed_s == 0  # isolated takes: trimmed windows, the whole beside
-    assert spec.feature_names[-6:] == tuple(f"whole({c})" for c in spec.channels)
+    assert spec.feature_names[-12:-6] == tuple(f"whole({c})" for c in spec.channels)
+    assert spec.feature_names[-6:] == tuple(f"padded({c})" for c in spec.channels)  # the plain member's rows
+    assert spec.padded_s == pytest.approx(max(tk.recording.t_s[-1] - tk.recording.t_s[0] for tk in train))
     assert isinstance(model, TemplateBlend) and model.templates.shape == (9, 6, TEMPLATE_POINTS)  # 3 a gesture
     assert model.rockets is not None and model.rockets.n_members == 3 and model.rocket_share == pytest.approx(2 / 3)
     out = tmp_path / "m.onnx"
@@ -191,9 +193,10 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     said = summary["left_out"]  # 4 takes of each of 3 gestures, each left out in turn
     wrong = sum(n for row in said["confused"].values() for n in row.values())
     assert said["takes"] == 12 and said["named"] == 12 - wrong
-    assert ("1 of them fitted as MiniRocket is, on the takes as they are with a ridge head, 0.5 of the members' "
-            "say), shares weighed for this person by how each part named the 12 gesture takes left out one at a "
-            "time (templates ") in card  # three distinct gestures: each part names them all, the thirds stay
+    # three distinct gestures: each part names them all, the thirds stay
+    assert (f"1 of them fitted as MiniRocket is, on the takes as recorded over {spec.padded_s:.2g} s, zeros after a "
+            "shorter one (how long it lasts kept) with a ridge head, 0.5 of the members' say), shares weighed "
+            "for this person by how each part named the 12 gesture takes left out one at a time (templates ") in card
     assert ("- each gesture take left out in turn: the model's MiniRocket-style part, refitted without it, "
             f"named {said['named']} of 12") in card
     # the runtime's features of a take are what training saw; the exported model scores new takes
@@ -203,7 +206,7 @@ def test_isolated_takes_train_with_templates_the_runtime_feeds(tmp_path):
     alone = TrainSettings(members=1, max_epochs=1, seed=1, threads=1, template_weight=0.0)
     cnn, cnn_labels, plain, cnn_x, cnn_summary = train_model(GestureDataset("d", takes=train),
                                                              default_spec(list(CHANNELS)), alone)
-    assert not plain.whole and len(plain.feature_names) == len(spec.feature_names) - 6
+    assert not plain.whole and len(plain.feature_names) == len(spec.feature_names) - 12 and not plain.padded_s
     export_model(cnn, cnn_labels, plain, cnn_x, cnn_summary, str(tmp_path / "cnn.onnx"), alone)
     # new takes: the exported templates carry what the barely trained CNN alone does not
     test = GestureDataset("t", takes=[tk for lab, s in shapes.items() for tk in _takes(rng, lab, s, 5)])
@@ -325,3 +328,46 @@ def test_the_whole_windows_parts_are_weighed_for_the_person_by_how_they_name_the
     assert off.rocket_share == pytest.approx(2 / 3) and off.rockets.share == 0.5 and "left_out_named" not in off.card
     once = blend(whole[::4], y[::4], settings)  # one take each: nothing to leave out
     assert once.rocket_share == pytest.approx(2 / 3) and "left_out_named" not in once.card
+
+
+def test_the_padded_rows_keep_how_long_a_take_lasts_zeros_after_a_shorter_one_and_a_longer_one_cut():
+    from hmi.recognition.features import FeatureSpec, window_features
+
+    spec = FeatureSpec(("a",), rate_hz=10.0, length=8, whole=True, padded_s=0.8)
+    assert spec.feature_names == ("a", "whole(a)", "padded(a)")
+    assert FeatureSpec.from_dict(spec.to_dict()) == spec  # on the model card, read back by the runtime
+    short = window_features(np.arange(1.0, 5.0)[:, None], spec)  # 0.4 s of the 0.8
+    assert np.allclose(short[2], [1, 2, 3, 4, 0, 0, 0, 0])  # as recorded, zeros after
+    assert np.allclose(short[1], np.interp(np.linspace(0, 3, 8), np.arange(4), [1, 2, 3, 4]))  # whole: stretched
+    long = window_features(np.arange(1.0, 13.0)[:, None], spec)
+    assert np.allclose(long[2], np.arange(1.0, 9.0))  # the first 0.8 s, the rest cut
+    assert window_features(np.arange(1.0, 5.0)[:, None], FeatureSpec(("a",), length=8, whole=True)).shape == (2, 8)
+
+
+def test_the_member_fitted_as_minirocket_is_reads_the_padded_rows_and_tells_gestures_apart_by_duration():
+    from training.rocket import WholeMembers
+    from training.templates import whole_rockets
+    from training.train import TrainSettings
+
+    rng = np.random.default_rng(5)
+    n = 64
+    t = np.linspace(0, 1, n, dtype=np.float32)
+
+    def take(share):  # one stroke, lasting ``share`` of the span: its whole window the same shape for both
+        padded = np.zeros(n, dtype=np.float32)
+        m = int(share * n)
+        padded[:m] = np.sin(np.pi * np.linspace(0, 1, m))
+        return np.stack([np.sin(np.pi * t) + rng.normal(0, 0.05, n), padded + rng.normal(0, 0.05, n)])
+
+    whole = np.stack([take(s) for s in (0.3, 0.8) for _ in range(3)]).astype(np.float32)
+    y = np.repeat([0, 1], 3)
+    labels = ["quick", "slow", "rest"]
+    rockets = whole_rockets(whole, y, labels, TrainSettings(seed=0, threads=1), n_whole=1)
+    assert isinstance(rockets, WholeMembers) and rockets.split == 1
+    fresh = torch.from_numpy(np.stack([take(s) for s in (0.3, 0.8, 0.3, 0.8)]).astype(np.float32))
+    with torch.no_grad():
+        plain = torch.softmax(rockets.plain[0](fresh[:, 1:]), -1).numpy()
+        whole_too = rockets(fresh).numpy()  # each part given its own rows
+    assert list(plain.argmax(1)) == [0, 1, 0, 1]  # the duration, read from the padded row
+    assert rockets.merged.chosen.shape[-1] == 1 and rockets.plain[0].mean.numel() == 1  # one row each
+    assert whole_too.shape == (4, 3) and np.allclose(whole_too.sum(1), 1, atol=1e-5)

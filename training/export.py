@@ -204,7 +204,9 @@ def _self_training(said: dict | None) -> list[str]:
 def _templates(m: dict | None) -> list[str]:
     if not m:
         return []
-    plain = (f"; {m['plain_members']} of them fitted as MiniRocket is, on the takes as they are with a ridge "
+    read = (f"the takes as recorded over {m['padded_s']:.2g} s, zeros after a shorter one (how long it lasts kept)"
+            if m.get("padded_s") else "the takes as they are")
+    plain = (f"; {m['plain_members']} of them fitted as MiniRocket is, on {read} with a ridge "
              f"head, {m['plain_share']:.2g} of the members' say" if m.get("plain_members") else "")
     rockets = (f" and {m['rocket_members']} random-convolution members on the whole window "
                f"({m['rocket_share']:.2g} of its share{plain})" if m.get("rocket_members") else "")

@@ -289,14 +289,15 @@ class WholeMembers(nn.Module):
     one graph) and, with ``share`` of the say, the mean of the ``plain`` members' (each fitted as
     MiniRocket is: :func:`fit_plain_member`)."""
 
-    def __init__(self, merged: "MergedMembers", plain: list[RocketMember], share: float):
+    def __init__(self, merged: "MergedMembers", plain: list[RocketMember], share: float, split: int | None = None):
         super().__init__()
-        self.merged, self.plain, self.share = merged, nn.ModuleList(plain), share
+        self.merged, self.plain, self.share, self.split = merged, nn.ModuleList(plain), share, split
         self.n_members, self.n_plain = merged.n_members + len(plain), len(plain)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        plain = torch.stack([F.softmax(m(x), dim=-1) for m in self.plain]).mean(0)
-        return (1.0 - self.share) * self.merged(x) + self.share * plain
+        whole, padded = (x[:, :self.split], x[:, self.split:]) if self.split else (x, x)
+        plain = torch.stack([F.softmax(m(padded), dim=-1) for m in self.plain]).mean(0)
+        return (1.0 - self.share) * self.merged(whole) + self.share * plain
 
 
 class MergedMembers(nn.Module):

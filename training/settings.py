@@ -91,6 +91,10 @@ class TrainSettings:
     BasicMotions 0.979 -> 1.000 at two (1.000 at three and five throughout), the digits 0.956 /
     0.954 / 0.954 / 0.958 / 0.953 / 0.938 at two and 0.970 / 0.964 at three and five within 0.002
     up to 20, the earable 1.000 throughout: 10, no figure below 0's (benchmarks/README.md)."""
+    padded_span: float = 1.0
+    """Takes alone: the member fitted as MiniRocket is reads the take as recorded over this many
+    times the longest training take's seconds, zeros after (``FeatureSpec.padded_s``); 0: the
+    whole window resampled, as the templates read it."""
     whole_identity: float = 0.5
     """Takes alone: of the CNN's say for the gestures (all but its rest), the share that goes by the
     whole window's choice among them (training.templates.TemplateBlend); 0: the CNN's own. The

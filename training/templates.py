@@ -121,13 +121,17 @@ def warping_tables(p: int) -> dict[str, np.ndarray]:
 class TemplateBlend(nn.Module):
     """The CNN ensemble on the window's features, nearest templates on its whole-window channels.
 
-    ``x[:, :n_cnn]`` are the CNN's channels; ``x[:, n_cnn:]`` the window untrimmed, resampled to
-    the spec's length (features.py); here z-normalised and resampled to TEMPLATE_POINTS."""
+    ``x[:, :n_cnn]`` are the CNN's channels; the next ``n_whole`` the window untrimmed, resampled to
+    the spec's length (features.py), here z-normalised and resampled to TEMPLATE_POINTS; any rows
+    after them (the take zero-padded) are the members' alone."""
 
     def __init__(self, ensemble: nn.Module, n_cnn: int, whole: np.ndarray, template_labels: list[int],
                  n_labels: int, weight: float, tau: float, rockets: nn.Module | None = None,
-                 rocket_share: float = 0.0, identity: float = 0.0, rest: int | None = None):
+                 rocket_share: float = 0.0, identity: float = 0.0, rest: int | None = None,
+                 n_whole: int | None = None):
         super().__init__()
+        self.n_whole = n_whole or whole.shape[1]
+        whole = whole[:, :self.n_whole]
         self.ensemble, self.n_cnn, self.weight, self.tau, self.identity = ensemble, n_cnn, weight, tau, identity
         gestures = np.ones((1, n_labels), dtype=np.float32)
         gestures[0, n_labels - 1 if rest is None else rest] = 0.0
@@ -157,7 +161,7 @@ class TemplateBlend(nn.Module):
 
     def template_distances(self, x: torch.Tensor) -> torch.Tensor:
         """(n, T): each window's warping distance to each template."""
-        return dtw(self._points(x[:, self.n_cnn:]), self.templates,
+        return dtw(self._points(x[:, self.n_cnn:self.n_cnn + self.n_whole]), self.templates,
                    {name: getattr(self, f"warping_{name}") for name in self.warping})
 
     def template_probabilities(self, x: torch.Tensor) -> torch.Tensor:
@@ -192,7 +196,8 @@ class TemplateBlend(nn.Module):
 
 
 def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int, n_cnn: int,
-                   labels: list[str], settings, rockets: nn.Module | None = None) -> TemplateBlend:
+                   labels: list[str], settings, rockets: nn.Module | None = None,
+                   n_whole: int | None = None) -> TemplateBlend:
     """The ensemble blended with the first ``settings.templates_per_gesture`` takes of each
     gesture as templates (``x``'s first ``n_takes`` rows are the dataset's takes, in order) and
     ``rockets``, the whole window's members (:func:`takes_rockets`, fitted before the CNNs)."""
@@ -203,7 +208,7 @@ def with_templates(model: nn.Module, x: np.ndarray, y: np.ndarray, n_takes: int,
             picked.append(i)
     blend = TemplateBlend(model, n_cnn, x[picked, n_cnn:], [int(y[i]) for i in picked], len(labels),
                           settings.template_weight, settings.template_tau, rockets, settings.whole_rocket_share,
-                          settings.whole_identity, rest).eval()
+                          settings.whole_identity, rest, n_whole).eval()
     blend.card["per_gesture"] = settings.templates_per_gesture
     takes = [i for i in range(n_takes) if y[i] != rest]  # the rows the whole window's members were fitted on
     weigh_parts(blend, x[takes], y[takes], [takes.index(i) for i in picked], settings.part_weight_per_left_out)
@@ -250,10 +255,11 @@ def weigh_parts(blend: TemplateBlend, x: np.ndarray, y: np.ndarray, picked: list
                       left_out_takes=int(kept.sum()))
 
 
-def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings) -> nn.Module | None:
+def takes_rockets(x: np.ndarray, y: np.ndarray, n_cnn: int, labels: list[str], settings,
+                  n_whole: int | None = None) -> nn.Module | None:
     """:func:`whole_rockets` on the gesture takes' whole-window channels (``x``: the takes' rows)."""
     gestures = y != labels.index(REST)
-    return whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings)
+    return whole_rockets(x[gestures, n_cnn:], y[gestures], labels, settings, n_whole)
 
 
 def left_out(rockets: nn.Module | None, y: np.ndarray, labels: list[str]) -> dict | None:
@@ -310,7 +316,8 @@ def own_pieces(rockets: nn.Module | None, labels: list[str], n_cnn: int, share: 
     return judge
 
 
-def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings) -> nn.Module | None:
+def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings,
+                  n_whole: int | None = None) -> nn.Module | None:
     """``settings.whole_rockets`` random-convolution members (training/rocket.py) on the takes'
     whole-window channels, as one graph (the ``whole_plain`` ones beside it); None for none. Each
     head is fitted on the gestures' takes and their augmented copies (at least
@@ -319,9 +326,15 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
     ``settings.whole_plain``, that many more fitted as MiniRocket is (training.rocket.fit_plain_member:
     the takes as they are, a ridge head) take ``settings.whole_plain_share`` of their say
     (training.rocket.WholeMembers): the augmented copies that help the digits hurt the Wiimote
-    (benchmarks/README.md, bench_archive.py)."""
+    (benchmarks/README.md, bench_archive.py). With ``n_whole`` fewer than ``whole``'s rows, the
+    rows after the first ``n_whole`` are the take zero-padded (``FeatureSpec.padded_s``): the plain
+    members read those, the others the first ``n_whole``."""
     if settings.whole_rockets <= 0 or len(set(y.tolist())) < 2:
         return None
+    split = n_whole if n_whole and whole.shape[1] > n_whole else None  # padded rows after: the plain members'
+    padded = whole[:, split:] if split else whole
+    whole = whole[:, :split] if split else whole
+    pmean, pstd = padded.mean(axis=(0, 2)), padded.std(axis=(0, 2)) + 1e-6
     mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
     own = replace(settings, members=(settings.members or 0) + (settings.rocket_members or 0),  # seeds of their own
                   rocket_members=settings.whole_rockets, rocket_draws=1)
@@ -339,10 +352,10 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings)
     groups = (np.concatenate([np.arange(len(whole)), np.repeat(np.arange(len(whole)), copies)])
               if settings.part_weight_per_left_out and np.bincount(y).max() >= 2 else None)
     members, _ = fit_rocket_members(whole, y, labels, mean, std, draw, own, groups=groups)
-    plain = [fit_plain_member(whole, y, labels, mean, std, own, own.members + settings.whole_rockets + i,
+    plain = [fit_plain_member(padded, y, labels, pmean, pstd, own, own.members + settings.whole_rockets + i,
                               settings.whole_plain_scale) for i in range(settings.whole_plain)]
     merged = MergedMembers(members).eval()
-    out = WholeMembers(merged, plain, settings.whole_plain_share).eval() if plain else merged
+    out = WholeMembers(merged, plain, settings.whole_plain_share, split).eval() if plain else merged
     out.left_out = None  # each part's probabilities for the takes left out (training.templates.weigh_parts)
     if groups is not None:
         out.left_out = {"augmented": np.mean([m.left_out for m in members], axis=0)}

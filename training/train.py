@@ -63,7 +63,10 @@ def plan_windows(data: GestureDataset, spec: FeatureSpec, settings: TrainSetting
     window beside for the nearest-template matching."""
     continuous = data.streams or any(t.label == REST for t in data.takes)
     if not continuous:
-        return replace(spec, whole=spec.fixed_s == 0 and settings.template_weight > 0)
+        whole = spec.fixed_s == 0 and settings.template_weight > 0
+        longest_s = float(max((t.recording.t_s[-1] - t.recording.t_s[0] for t in data.takes), default=0.0))
+        padded = whole and settings.whole_plain > 0 and settings.whole_rockets > 0  # the plain member's rows
+        return replace(spec, whole=whole, padded_s=settings.padded_span * longest_s if padded else 0.0)
     if spec.fixed_s > 0:
         return spec
     durations = label_durations(data, spec, takes=bool(spec.integrate))
@@ -128,14 +131,16 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     window_s = spec.fixed_s or settings.window_s
     mixing = settings.mix_per_take > 0 and bool(backgrounds) and any(lab != REST for lab, _ in raw)
     labels = sorted({y for y in ys if y != REST}) + [REST]
-    n_cnn = len(spec.feature_names) - (len(spec.channels) if spec.whole else 0)  # the rest: templates'
+    n_whole = len(spec.channels) if spec.whole else 0
+    n_padded = len(spec.channels) if spec.whole and spec.padded_s > 0 else 0
+    n_cnn = len(spec.feature_names) - n_whole - n_padded  # the rest: templates', then the plain member's
     n_takes = len(data.takes)
     # takes alone: the whole window's members first, so that they can say which pieces of a take
     # are the gesture itself (a steady movement's) and not 'no gesture'
     whole_members, takes_left_out = None, None
     if spec.whole:
         take_y = np.array([labels.index(v) for v in ys[:n_takes]])
-        whole_members = takes_rockets(np.stack(xs[:n_takes]), take_y, n_cnn, labels, settings)
+        whole_members = takes_rockets(np.stack(xs[:n_takes]), take_y, n_cnn, labels, settings, n_whole)
         takes_left_out = left_out(whole_members, take_y[take_y != labels.index(REST)], labels)
     nulls, pieces_as_gesture = null_examples(raw, spec, rng, settings.null_per_gesture,
                                              own_pieces(whole_members, labels, n_cnn, settings.own_piece_share))
@@ -169,7 +174,8 @@ def fit(data: GestureDataset, spec: FeatureSpec, settings: TrainSettings, progre
     members, history = members + rockets, history + rocket_history
     model = Ensemble(members).eval()
     if spec.whole:
-        model = with_templates(model, x, y, n_takes, n_cnn, labels, settings, whole_members)
+        model = with_templates(model, x, y, n_takes, n_cnn, labels, settings, whole_members, n_whole)
+        model.card["padded_s"] = spec.padded_s
     with torch.no_grad():
         train_acc = float((model(torch.from_numpy(x)).argmax(1).numpy() == y).mean())
     rates = [1.0 / float(np.median(np.diff(r.t_s))) for r in

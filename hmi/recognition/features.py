@@ -45,6 +45,11 @@ class FeatureSpec:
     whole: bool = False
     """When set, the channels again, untrimmed and unstretched: the whole window resampled to
     ``length`` points, for the nearest-template matching of isolated takes (training/templates.py)."""
+    padded_s: float = 0.0
+    """With ``whole`` and > 0: the window as recorded once more, its first ``padded_s`` seconds with
+    zeros after a shorter one, resampled to ``length`` points: how long a take lasts kept in the
+    series (the archive's form of takes of unequal length), for the whole window's member fitted as
+    MiniRocket is (training.templates.whole_rockets)."""
 
     def __post_init__(self) -> None:
         for name in (*self.integrate, *self.centre):
@@ -54,7 +59,8 @@ class FeatureSpec:
     @property
     def feature_names(self) -> tuple[str, ...]:
         return (*self.channels, *(f"integral({c})" for c in self.integrate),
-                *(f"whole({c})" for c in (self.channels if self.whole else ())))
+                *(f"whole({c})" for c in (self.channels if self.whole else ())),
+                *(f"padded({c})" for c in (self.channels if self.whole and self.padded_s > 0 else ())))
 
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -157,6 +163,11 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     out = _points(full, spec.length)
     if spec.whole:  # the window as recorded, untrimmed, for the template matching
         out = np.vstack([out, _points(x, spec.length)])
+        if spec.padded_s > 0:
+            n = max(4, int(round(spec.padded_s * spec.rate_hz)))
+            padded = np.zeros((n, x.shape[1]))
+            padded[:min(n, len(x))] = x[:n]
+            out = np.vstack([out, _points(padded, spec.length)])
     return out.astype(np.float32)
 
 
