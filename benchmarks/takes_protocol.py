@@ -16,6 +16,7 @@ import time
 import numpy as np
 from protocol_settings import trained, window_times
 
+from hmi.recognition import features
 from hmi.recognition.dataset import GestureDataset, Recording, Take
 from hmi.recognition.evaluation import evaluate_takes
 from training.train import TrainSettings
@@ -51,12 +52,9 @@ def fixed_length(rec: Recording, n: int = 128) -> np.ndarray:
 
 
 def zero_padded(rec: Recording, n: int) -> np.ndarray:
-    """(channels, n): the take's samples as recorded, zeros after them — the form the archive gives
-    takes of unequal length in (the UCR archive's padded files), in which how long a take lasts is
-    in the series."""
-    out = np.zeros((rec.x.shape[1], n))
-    out[:, :min(len(rec.x), n)] = rec.x[:n].T
-    return out
+    """(channels, n): the take's samples as recorded, zeros after them (the UCR archive's padded
+    files; :func:`hmi.recognition.features.zero_padded`, what our member fitted as MiniRocket is reads)."""
+    return features.zero_padded(rec.x, n).T
 
 
 def unequal(*parts) -> bool:

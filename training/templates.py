@@ -334,8 +334,8 @@ def whole_rockets(whole: np.ndarray, y: np.ndarray, labels: list[str], settings,
     split = n_whole if n_whole and whole.shape[1] > n_whole else None  # padded rows after: the plain members'
     padded = whole[:, split:] if split else whole
     whole = whole[:, :split] if split else whole
-    pmean, pstd = padded.mean(axis=(0, 2)), padded.std(axis=(0, 2)) + 1e-6
     mean, std = whole.mean(axis=(0, 2)), whole.std(axis=(0, 2)) + 1e-6
+    pmean, pstd = (padded.mean(axis=(0, 2)), padded.std(axis=(0, 2)) + 1e-6) if split else (mean, std)
     own = replace(settings, members=(settings.members or 0) + (settings.rocket_members or 0),  # seeds of their own
                   rocket_members=settings.whole_rockets, rocket_draws=1)
     copies = int(np.ceil(settings.whole_rocket_examples / len(whole))) if settings.whole_rocket_examples else 0

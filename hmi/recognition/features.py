@@ -164,11 +164,17 @@ def window_features(x: np.ndarray, spec: FeatureSpec, trim: bool = True) -> np.n
     if spec.whole:  # the window as recorded, untrimmed, for the template matching
         out = np.vstack([out, _points(x, spec.length)])
         if spec.padded_s > 0:
-            n = max(4, int(round(spec.padded_s * spec.rate_hz)))
-            padded = np.zeros((n, x.shape[1]))
-            padded[:min(n, len(x))] = x[:n]
-            out = np.vstack([out, _points(padded, spec.length)])
+            out = np.vstack([out, _points(zero_padded(x, max(4, int(round(spec.padded_s * spec.rate_hz)))),
+                                          spec.length)])
     return out.astype(np.float32)
+
+
+def zero_padded(x: np.ndarray, n: int) -> np.ndarray:
+    """(samples, c) -> (n, c): the first ``n`` samples as recorded, zeros after a shorter ``x`` — the
+    form the archive gives takes of unequal length in, where how long a take lasts is in the series."""
+    out = np.zeros((n, x.shape[1]))
+    out[:min(n, len(x))] = x[:n]
+    return out
 
 
 def _points(x: np.ndarray, n: int) -> np.ndarray:
