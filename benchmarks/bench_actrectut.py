@@ -9,7 +9,8 @@ IMUs, 11 gestures x 26 performances among unlabelled real movement). Protocol
 (benchmarks/stream_protocol.py): the first k performances of each gesture train; the rest of the
 session is split in time into a validation part (ours printed at several thresholds: where a
 setting may be chosen) and a report part (ours with the model's own settings, the peers —
-MiniRocket and MultiRocket-Hydra on 3-s windows every 0.5 s — on the same split in the same run).
+MiniRocket and MultiRocket-Hydra on 3-s windows every 0.5 s, fitted on each of the same seeds — on
+the same split in the same run).
 False triggers are counted with the unlabelled minutes they were counted over.
 """
 

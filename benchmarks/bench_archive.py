@@ -14,9 +14,10 @@ k takes of each class of the archive's TRAIN split train; its later takes are th
 part (ours only: where a setting may be chosen; none at k = 5 for the Wiimote); the TEST split is
 the *report* part, for ours (``hmi train``'s own path, the exported model under onnxruntime; mean
 ± sd over the seeds) and the peers (benchmarks/takes_protocol.py, the takes resampled to 128
-points) in the same run. Where the takes differ in length (the Wiimote's), the peers again on
-the archive's own form of such sets, each take zero-padded to the longest: there how long a take
-lasts is in the series, and the peers read it (MiniRocket 0.720 against 0.600 at one take).
+points; MiniRocket and MultiRocket-Hydra fitted on each of the same seeds, mean ± sd) in the same
+run. Where the takes differ in length (the Wiimote's), the peers again on the archive's own form of
+such sets, each take zero-padded to the longest: there how long a take lasts is in the series,
+and the peers read it (MiniRocket 0.713 against 0.593 at one take, seeds 0-2).
 """
 
 from __future__ import annotations
@@ -78,15 +79,15 @@ def main() -> None:
             v = f"{np.mean([r[0][0] for r in runs]):8.3f}" if val else f"{'-':>8s}"
             rep = np.array([r[0][-1] for r in runs])
             times = np.concatenate([r[3] for r in runs])
-            peer, timing = tp.peers(fit, report)
+            peer, timing, spread = tp.peers(fit, report, seeds=args.seeds)
             print(f"{name:>22s} {k:2d} {v} {rep.mean():13.3f} ± {rep.std():.3f} "
                   f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f}  "
-                  + "  ".join(f"{peer[p]:17.3f}" for p in tp.PEERS), flush=True)
+                  + "  ".join(f"{tp.spread_of(peer, spread, p):>17s}" for p in tp.PEERS), flush=True)
             print(f"{'':>25s} " + tp.timing_line(timing, runs, times, settings), flush=True)
             if tp.unequal(fit, report):  # the peers on the archive's own form too: how long a take lasts kept
-                padded, _ = tp.peers(fit, report, padded=True)
+                padded, _, padded_spread = tp.peers(fit, report, padded=True, seeds=args.seeds)
                 print(f"{'':>25s} the peers on the takes zero-padded to the longest (the archive's form): "
-                      + ", ".join(f"{p} {padded[p]:.3f}" for p in tp.PEERS)
+                      + ", ".join(f"{p} {tp.spread_of(padded, padded_spread, p)}" for p in tp.PEERS)
                       + f"; best of both forms {max(max(peer.values()), max(padded.values())):.3f}", flush=True)
 
 

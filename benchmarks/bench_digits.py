@@ -12,7 +12,8 @@ each digit) the report part, for ours (mean ± sd over the seeds) and the peers 
 (benchmarks/takes_protocol.py). Ours: `hmi train`'s own code (features, augmentation, ensemble,
 ONNX export) then the exported model under onnxruntime; peers (aeon 1.6, a benchmark-only
 dependency: it pins numpy below the project's, so ``./run peers`` runs this in a separate
-environment) on accelerometer + gyroscope resampled to 128 points. Also: training time, model
+environment) on accelerometer + gyroscope resampled to 128 points, the random-convolution ones
+fitted on each of the same seeds (mean ± sd). Also: training time, model
 size, and inference per window on one thread (p50, p99); with --command, `hmi train` itself timed on
 the budget case (10 digits x 5 takes), its imports and export included. The first trainer recipe was chosen
 looking at all later takes of this set (before this protocol): its report figures are

@@ -190,10 +190,11 @@ def _replay(post: PostProcessor, times, probs, motions) -> list[Detection]:
 PEERS = ("MiniRocket", "MultiRocket-Hydra")
 
 
-def peer(splits: list[Split], name: str):
+def peer(splits: list[Split], name: str, seed: int = 0):
     """A sliding-window peer's detections on each split's test part and its time a window (ms):
     predicted in one batch of a test part (aeon's own threads), and one window at a time as ours
-    runs live (:func:`protocol_settings.window_times`' median); None without aeon."""
+    runs live (:func:`protocol_settings.window_times`' median); None without aeon. ``seed``: its
+    ``random_state`` (the benchmarks run it on each of ours' seeds)."""
     try:
         from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
     except ImportError:
@@ -215,7 +216,7 @@ def peer(splits: list[Split], name: str):
         tests.append((np.stack([x[i:i + n].T for i in starts[test]]), ends[test]))
     n_min = min(x.shape[-1] for x in xs + [t[0] for t in tests])
     make = MiniRocketClassifier if name == "MiniRocket" else MultiRocketHydraClassifier
-    clf = make(random_state=0).fit(np.stack([x[:, :n_min] for x in xs]), np.array(ys))
+    clf = make(random_state=seed).fit(np.stack([x[:, :n_min] for x in xs]), np.array(ys))
     found, run_s = [], 0.0
     for windows, ends in tests:
         t0 = time.perf_counter()

@@ -44,7 +44,9 @@ def post_from(pairs: list[str]) -> dict[str, float]:
 
 def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_peers: bool,
               settings=None, post: dict | None = None, as_streams: bool = False, unlabelled: bool = False) -> dict:
-    """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold."""
+    """Every unit at every k; prints as it goes; returns the pooled validation F1 per threshold.
+    The peers run on each of ``seeds`` too (their ``random_state``): mean ± sd, false triggers the
+    seeds' mean, times the first seed's."""
     pooled: dict[float, list[float]] = {}
     print(f"{'unit':>10s} {'k':>2s} {'val F1 at ' + '/'.join(f'{t:g}' for t in sp.THRESHOLDS):>34s} "
           f"{'report F1 (mean±sd)':>19s} {'FT/in null (null min)':>21s} {'train s':>7s} {'KB':>5s} {'ms/win':>6s}"
@@ -66,13 +68,16 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {np.mean([r[3] for r in runs]):6.2f}  ")
             if with_peers:
                 for peer in sp.PEERS:
-                    result = sp.peer(splits, peer)
-                    if result is None:
+                    results = [sp.peer(splits, peer, seed) for seed in seeds]
+                    if results[0] is None:
                         line += " (no aeon: ./run peers)"
                         break
-                    found, batched_ms, one_ms = result
-                    pf1, pft, _, pnull = sp.score(splits, found, "report")
-                    line += f" {peer} {pf1:.3f} FT {pft}/{pnull} ({one_ms:.2f} ms a window, {batched_ms:.2f} batched);"
+                    scores = [sp.score(splits, found, "report") for found, _, _ in results]
+                    pf1 = np.array([r[0] for r in scores])
+                    pft, pnull = np.mean([r[1] for r in scores]), np.mean([r[3] for r in scores])
+                    _, batched_ms, one_ms = results[0]
+                    line += (f" {peer} {pf1.mean():.3f} ± {pf1.std():.3f} FT {pft:.1f}/{pnull:.1f} "
+                             f"({one_ms:.2f} ms a window, {batched_ms:.2f} batched);")
             print(line, flush=True)
             print(f"{'':>13s} false triggers / in null movement on the validation part "
                   f"({scored[sp.THRESHOLDS[0]][0][2]:.1f} null min) at "

@@ -69,12 +69,14 @@ def peers_available() -> bool:
     return importlib.util.find_spec("aeon") is not None
 
 
-def peers(train, test, padded: bool = False):
-    """Each peer's accuracy on ``test`` and the random-convolution peers' (fit s, predict s a
-    window one at a time as live — :func:`window_times`' median, as ours is timed —, predict s a
-    window in one batch of the whole part) on one thread; None without aeon. The takes resampled
-    to 128 points (:func:`fixed_length`), or with ``padded`` as the archive gives takes of unequal
-    length: each zero-padded to the longest of both parts (:func:`zero_padded`)."""
+def peers(train, test, padded: bool = False, seeds=(0,)):
+    """(accuracy, timing, spread): each peer's accuracy on ``test``, the mean over ``seeds`` (the
+    random-convolution peers' ``random_state``, as ours is trained on each seed; 1-NN DTW has no
+    randomness), the random-convolution peers' (fit s, predict s a window one at a time as live —
+    :func:`window_times`' median, as ours is timed —, predict s a window in one batch of the whole
+    part) on one thread for the first seed, and each peer's sd over the seeds; None without aeon.
+    The takes resampled to 128 points (:func:`fixed_length`), or with ``padded`` as the archive
+    gives takes of unequal length: each zero-padded to the longest of both parts (:func:`zero_padded`)."""
     if not peers_available():
         return None
     from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
@@ -86,22 +88,31 @@ def peers(train, test, padded: bool = False):
     xte = np.stack([form(r) for _, r in test])
     ytr = np.array([lab for lab, _ in train])
     yte = np.array([lab for lab, _ in test])
-    out, timing = {}, {}
+    out, timing, spread = {}, {}, {}
     for name, make in (("MiniRocket", MiniRocketClassifier), ("MultiRocket-Hydra", MultiRocketHydraClassifier)):
-        t0 = time.perf_counter()
-        clf = make(random_state=0, n_jobs=1).fit(xtr, ytr)
-        t1 = time.perf_counter()
-        out[name] = float((clf.predict(xte) == yte).mean())
-        batched_s = (time.perf_counter() - t1) / len(xte)
-        timing[name] = (t1 - t0, float(np.median(window_times(clf.predict, xte[:1]))), batched_s)
+        scores = []
+        for seed in seeds:
+            t0 = time.perf_counter()
+            clf = make(random_state=seed, n_jobs=1).fit(xtr, ytr)
+            t1 = time.perf_counter()
+            scores.append(float((clf.predict(xte) == yte).mean()))
+            if name not in timing:
+                batched_s = (time.perf_counter() - t1) / len(xte)
+                timing[name] = (t1 - t0, float(np.median(window_times(clf.predict, xte[:1]))), batched_s)
+        out[name], spread[name] = float(np.mean(scores)), float(np.std(scores))
 
     def z(x):  # 1-NN DTW on z-normalised series
         return (x - x.mean(axis=-1, keepdims=True)) / (x.std(axis=-1, keepdims=True) + 1e-9)
 
     ztr, zte = z(xtr), z(xte)
     pred = [ytr[int(np.argmin([dtw_distance(q, r) for r in ztr]))] for q in zte]
-    out["1-NN DTW"] = float((np.array(pred) == yte).mean())
-    return out, timing
+    out["1-NN DTW"], spread["1-NN DTW"] = float((np.array(pred) == yte).mean()), 0.0
+    return out, timing, spread
+
+
+def spread_of(accuracy: dict, spread: dict, peer: str) -> str:
+    """A peer's mean accuracy over the seeds with its sd (:func:`peers`), as ours is printed."""
+    return f"{accuracy[peer]:.3f} ± {spread[peer]:.3f}"
 
 
 def timing_line(timing: dict, runs: list, times: np.ndarray, settings: TrainSettings | None) -> str:
@@ -118,8 +129,9 @@ def timing_line(timing: dict, runs: list, times: np.ndarray, settings: TrainSett
 def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: list[int], seeds: list[int],
               settings: TrainSettings | None = None) -> None:
     """Print, per k and unit, ours on validation and report parts and the peers on the report
-    part (where the takes differ in length, also on them zero-padded: :func:`peers`); then, per k,
-    the means over the units (worst unit beside) and the best peer in either form."""
+    part (where the takes differ in length, also on them zero-padded: :func:`peers`), each the
+    mean ± sd over ``seeds``; then, per k, the means over the units (worst unit beside) and the best
+    peer in either form."""
     print(f"{'unit':>10s} {'k':>2s} {'ours val':>8s} {'ours report (mean±sd)':>21s} {'train s':>7s} "
           f"{'KB':>5s} {'p50 ms':>6s} {'p99 ms':>6s}  " + "  ".join(f"{p:>17s}" for p in PEERS))
     for k in takes:
@@ -130,19 +142,21 @@ def run_units(units: dict[str, dict[str, list[Recording]]], channels, takes: lis
             v = np.mean([r[0][0] for r in runs])
             rp = np.array([r[0][1] for r in runs])
             times = np.concatenate([r[3] for r in runs])
-            peer, timing = peers(train, rep) or (None, {})
-            padded = peers(train, rep, padded=True)[0] if peer and unequal(train, rep) else None
+            peer, timing, spread = peers(train, rep, seeds=seeds) or (None, {}, {})
+            padded, _, padded_spread = (peers(train, rep, padded=True, seeds=seeds) if peer and unequal(train, rep)
+                                        else (None, {}, {}))
             rows.append((v, rp.mean(), peer and {**peer, **{f"{p} zero-padded": (padded or peer)[p] for p in PEERS}}))
             line = (f"{name:>10s} {k:2d} {v:8.3f} {rp.mean():13.3f} ± {rp.std():.3f} "
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {1e3 * np.median(times):6.3f} "
                     f"{1e3 * np.percentile(times, 99):6.3f}  ")
-            line += "  ".join(f"{peer[p]:17.3f}" for p in PEERS) if peer else "peers skipped (./run peers)"
+            line += ("  ".join(f"{spread_of(peer, spread, p):>17s}" for p in PEERS) if peer
+                     else "peers skipped (./run peers)")
             print(line, flush=True)
             if peer:
                 print(f"{'':>13s} " + timing_line(timing, runs, times, settings), flush=True)
             if padded:  # takes of unequal length: the peers on them zero-padded to the longest as well
                 print(f"{'':>13s} the peers on the takes zero-padded to the longest: "
-                      + ", ".join(f"{p} {padded[p]:.3f}" for p in PEERS), flush=True)
+                      + ", ".join(f"{p} {spread_of(padded, padded_spread, p)}" for p in PEERS), flush=True)
         ours_rep = np.array([r[1] for r in rows])
         line = (f"{'mean':>10s} {k:2d} {np.mean([r[0] for r in rows]):8.3f} {ours_rep.mean():13.3f} "
                 f"(worst {ours_rep.min():.3f})")

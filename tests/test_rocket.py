@@ -264,6 +264,61 @@ def test_the_peers_read_takes_of_unequal_length_zero_padded_as_the_archive_gives
     assert unequal([("g", short)], [("g", long)]) and not unequal([("g", long)], [("h", long)])
 
 
+def test_the_peers_run_on_each_seed_as_ours_and_give_the_mean_and_spread(monkeypatch):
+    """aeon's classifiers faked at the import (a peer right on every take but, for an odd seed, the
+    first): ``takes_protocol.peers`` fits one per seed, gives the mean and the sd over them, and
+    times the first seed's only."""
+    import importlib.machinery
+    import sys
+    import types
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent.parent / "benchmarks"))
+    from takes_protocol import peers, spread_of
+
+    from hmi.recognition.dataset import Recording
+
+    fitted = []
+
+    class Peer:
+        def __init__(self, random_state, n_jobs):
+            self.seed = random_state
+            fitted.append(random_state)
+
+        def fit(self, x, y):
+            return self
+
+        def predict(self, x):
+            out = np.where(x.mean(axis=(1, 2)) < 0.5, "a", "b")
+            if self.seed % 2 and len(out) > 1:
+                out[0] = "b" if out[0] == "a" else "a"
+            return out
+
+    aeon = types.ModuleType("aeon")
+    aeon.__spec__ = importlib.machinery.ModuleSpec("aeon", None)
+    convolution = types.ModuleType("aeon.classification.convolution_based")
+    convolution.MiniRocketClassifier = convolution.MultiRocketHydraClassifier = Peer
+    distances = types.ModuleType("aeon.distances")
+    distances.dtw_distance = lambda q, r: float(np.abs(q - r).sum())
+    for name, module in (("aeon", aeon), ("aeon.classification", types.ModuleType("aeon.classification")),
+                         ("aeon.classification.convolution_based", convolution), ("aeon.distances", distances)):
+        monkeypatch.setitem(sys.modules, name, module)
+
+    def take(label, i):  # a rises below 0.5, b falls above it
+        x = np.linspace(0.0, 0.4, 8) if label == "a" else np.linspace(1.4, 1.0, 8)
+        return label, Recording(f"{label}{i}", np.arange(8) / 10.0, (x + 0.01 * i)[:, None], ("x",))
+
+    train = [take("a", 0), take("b", 0)]
+    test = [take("a", 1), take("a", 2), take("b", 1), take("b", 2)]
+    accuracy, timing, spread = peers(train, test, seeds=(0, 1))
+    assert fitted == [0, 1, 0, 1]  # each random-convolution peer once a seed
+    assert accuracy["MiniRocket"] == accuracy["MultiRocket-Hydra"] == 0.875  # 1.0 and 0.75
+    assert spread["MiniRocket"] == 0.125 and spread_of(accuracy, spread, "MiniRocket") == "0.875 ± 0.125"
+    assert accuracy["1-NN DTW"] == 1.0 and spread["1-NN DTW"] == 0.0  # no randomness: once
+    assert set(timing) == {"MiniRocket", "MultiRocket-Hydra"}
+    assert peers(train, test)[0]["MiniRocket"] == 1.0  # seed 0 alone, as before
+
+
 def test_few_performances_give_the_heads_more_draws():
     from hmi.recognition.dataset import GestureDataset, Recording, Stream, Take
     from hmi.recognition.features import FeatureSpec
