@@ -54,8 +54,10 @@ def at_least_one(text: str) -> int:
 def few_takes_advice(data) -> list[str]:
     """What to expect from a gesture with one or two takes (the model is still trained: a
     person who tires quickly may manage no more today). A stream's labelled performances count
-    as takes; the figures quoted are those of the shared set like the data: continuous (streams
-    or rest recordings) or isolated takes."""
+    as takes; the figures quoted are those of the real sets like the data: continuous (streams or
+    rest recordings: ActRecTut's) or isolated takes (the digits, the earable's and three archive
+    sets', bench_digits.py / bench_earable.py / bench_archive.py; the range, as a person may be
+    like the weakest of them)."""
     gestures = [g for g in data.gestures if g != REST]
     if not gestures:
         raise HmiError(f"{data.folder} has no gesture takes (only {REST}): record takes of at "
@@ -68,7 +70,8 @@ def few_takes_advice(data) -> list[str]:
     continuous = bool(data.streams) or any(t.label == REST for t in data.takes)
     seen = ("on the shared ActRecTut arm-gesture streams, event F1 for its two people 0.94 and 0.88 with "
             "one take, 0.98 and 0.92 with two, 0.99 and 0.97 with five" if continuous else
-            "on the shared digits set's later takes, isolated: 0.74 with one take, 0.77-0.79 with two to five")
+            "on five real sets' later takes, isolated: 0.55-1.00 with one take (the digits 0.73, a "
+            "one-axis hand-held controller 0.55), 0.78-1.00 with two, 0.77-1.00 with five")
     return [f"few takes: {names}. With one or two takes the model has seen little of how this "
             "person's movement varies: expect more misses and more confusions for these gestures "
             f"than with three to five ({seen}; benchmarks/README.md); record more takes when the "
