@@ -190,11 +190,12 @@ def _replay(post: PostProcessor, times, probs, motions) -> list[Detection]:
 PEERS = ("MiniRocket", "MultiRocket-Hydra")
 
 
-def peer(splits: list[Split], name: str, seed: int = 0):
+def peer(splits: list[Split], name: str, seed: int = 0, timed: bool = True):
     """A sliding-window peer's detections on each split's test part and its time a window (ms):
-    predicted in one batch of a test part (aeon's own threads), and one window at a time as ours
-    runs live (:func:`protocol_settings.window_times`' median); None without aeon. ``seed``: its
-    ``random_state`` (the benchmarks run it on each of ours' seeds)."""
+    predicted in one batch of a test part (aeon's own threads), and, when ``timed``, one window at
+    a time as ours runs live (:func:`protocol_settings.window_times`' median; else None); None
+    without aeon. ``seed``: its ``random_state`` (the benchmarks run it on each of ours' seeds and
+    time the first)."""
     try:
         from aeon.classification.convolution_based import MiniRocketClassifier, MultiRocketHydraClassifier
     except ImportError:
@@ -231,8 +232,9 @@ def peer(splits: list[Split], name: str, seed: int = 0):
                 fired = None
             last = p
         found.append(out)
-    one_s = float(np.median(window_times(lambda w: clf.predict(w[:, :, :n_min]), tests[0][0][:1])))
-    return found, 1000 * run_s / max(sum(len(e) for _, e in tests), 1), 1000 * one_s
+    one_ms = (1000 * float(np.median(window_times(lambda w: clf.predict(w[:, :, :n_min]), tests[0][0][:1])))
+              if timed else None)
+    return found, 1000 * run_s / max(sum(len(e) for _, e in tests), 1), one_ms
 
 
 def _cover(a: float, b: float, train) -> str:

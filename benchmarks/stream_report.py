@@ -68,7 +68,7 @@ def run_units(units: dict[str, list], takes: list[int], seeds: list[int], with_p
                     f"{np.mean([r[1] for r in runs]):7.1f} {runs[0][2]:5.0f} {np.mean([r[3] for r in runs]):6.2f}  ")
             if with_peers:
                 for peer in sp.PEERS:
-                    results = [sp.peer(splits, peer, seed) for seed in seeds]
+                    results = [sp.peer(splits, peer, seed, timed=i == 0) for i, seed in enumerate(seeds)]
                     if results[0] is None:
                         line += " (no aeon: ./run peers)"
                         break

@@ -278,7 +278,7 @@ def test_the_peers_run_on_each_seed_as_ours_and_give_the_mean_and_spread(monkeyp
 
     from hmi.recognition.dataset import Recording
 
-    fitted = []
+    fitted, predicted = [], []
 
     class Peer:
         def __init__(self, random_state, n_jobs):
@@ -289,6 +289,7 @@ def test_the_peers_run_on_each_seed_as_ours_and_give_the_mean_and_spread(monkeyp
             return self
 
         def predict(self, x):
+            predicted.append(self.seed)
             out = np.where(x.mean(axis=(1, 2)) < 0.5, "a", "b")
             if self.seed % 2 and len(out) > 1:
                 out[0] = "b" if out[0] == "a" else "a"
@@ -316,6 +317,7 @@ def test_the_peers_run_on_each_seed_as_ours_and_give_the_mean_and_spread(monkeyp
     assert spread["MiniRocket"] == 0.125 and spread_of(accuracy, spread, "MiniRocket") == "0.875 ± 0.125"
     assert accuracy["1-NN DTW"] == 1.0 and spread["1-NN DTW"] == 0.0  # no randomness: once
     assert set(timing) == {"MiniRocket", "MultiRocket-Hydra"}
+    assert predicted.count(1) == 2 and predicted.count(0) > 2 * 20  # timed one window at a time on seed 0 only
     assert peers(train, test)[0]["MiniRocket"] == 1.0  # seed 0 alone, as before
 
 
